@@ -1,0 +1,32 @@
+# The shared real recording (ROS 1 bag from the ekf_rio demo datasets): one TI IWR6843AOP radar
+# and an ADIS16448 IMU on a handheld rig. Its clouds carry stamp 0 and no frame_id, so the scan
+# time comes from the trigger topic (same seq) and the extrinsic is the published calibration
+# (calib_ti_mmwave_rospkg_dataset.yaml: l_b_r_*, q_b_r_*, radar -> body). That calibration is
+# for the sensor's native frame (x right, y boresight, z up) while ti_mmwave_rospkg publishes
+# x boresight, y left; T_br below is q_b_r composed with that axis swap (native = (-y, x, z)).
+# Checked by physics: with it the path is 23.9 m and the IMU agrees with the radar; with the raw
+# q_b_r the radar velocity is rotated 90 deg and the path comes out 130 m.
+input:
+  imu_topic: /sensor_platform/imu
+  ground_truth_topic: ""
+body_frame: base_link
+imu:
+  frame_id: base_link   # the IMU defines the body frame on this rig
+radars:
+  - name: right
+    topic: /ti_mmwave/radar_scan_pcl
+    trigger_topic: /sensor_platform/radar_right/trigger
+    doppler_field: velocity
+    T_br:
+      translation: [0.03, 0.03, -0.06]
+      rotation_xyzw: [-0.918681230966, 0.386946837458, 0.071757109422, 0.033880048171]
+    filter:
+      inner_radius: 0.25
+      outer_radius: 10.0
+estimator: mrio-ekf
+estimators:
+  mrio_ekf:
+    stage2:
+      mode: 3d   # handheld: the rig pitches and rolls
+map:
+  voxel_size: 0.1

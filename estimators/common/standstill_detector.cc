@@ -1,0 +1,78 @@
+#include "mrio/estimators/common/standstill_detector.h"
+
+#include <cmath>
+
+namespace mrio {
+
+void visitOptions(OptionsVisitor& v, StandstillOptions& o) {
+  v.field("window_s", o.window_s);
+  v.field("gyro_std_max", o.gyro_std_max);
+  v.field("accel_std_max", o.accel_std_max);
+  v.field("moving_speed", o.moving_speed);
+  v.field("radar_memory_s", o.radar_memory_s);
+  v.field("init_static_s", o.init_static_s);
+}
+
+std::string StandstillOptions::validate() const {
+  if (!(window_s > 0.0)) return "standstill.window_s must be > 0";
+  if (!(gyro_std_max > 0.0 && accel_std_max > 0.0)) return "standstill: std thresholds must be > 0";
+  if (!(moving_speed > 0.0)) return "standstill.moving_speed must be > 0";
+  if (radar_memory_s < 0.0 || init_static_s < 0.0) return "standstill: durations must be >= 0";
+  return "";
+}
+
+void StandstillDetector::addImu(Timestamp t, const Eigen::Vector3d& a, const Eigen::Vector3d& g) {
+  window_.push_back({t, a, g});
+  sum_a_ += a;
+  sum_a2_ += a.cwiseAbs2();
+  sum_g_ += g;
+  sum_g2_ += g.cwiseAbs2();
+  ++n_;
+  const Timestamp horizon = t - fromSeconds(options_.window_s);
+  while (!window_.empty() && window_.front().t < horizon) {
+    const Sample& s = window_.front();
+    sum_a_ -= s.a;
+    sum_a2_ -= s.a.cwiseAbs2();
+    sum_g_ -= s.g;
+    sum_g2_ -= s.g.cwiseAbs2();
+    --n_;
+    window_.pop_front();
+  }
+  refresh(t);
+}
+
+void StandstillDetector::addRadar(Timestamp t, RadarVerdict verdict) {
+  last_verdict_ = verdict;
+  last_verdict_t_ = t;
+  refresh(t);
+}
+
+bool StandstillDetector::imuQuiet() const {
+  // Need most of a window of samples before judging.
+  if (n_ < 10 || window_.back().t - window_.front().t < fromSeconds(0.8 * options_.window_s)) return false;
+  const Eigen::Vector3d ma = sum_a_ / n_, mg = sum_g_ / n_;
+  const Eigen::Vector3d va = (sum_a2_ / n_ - ma.cwiseAbs2()).cwiseMax(0.0);
+  const Eigen::Vector3d vg = (sum_g2_ / n_ - mg.cwiseAbs2()).cwiseMax(0.0);
+  return va.maxCoeff() < options_.accel_std_max * options_.accel_std_max &&
+         vg.maxCoeff() < options_.gyro_std_max * options_.gyro_std_max;
+}
+
+bool StandstillDetector::radarSaysMoving(Timestamp t) const {
+  return last_verdict_ == RadarVerdict::kMoving && t - last_verdict_t_ <= fromSeconds(options_.radar_memory_s);
+}
+
+bool StandstillDetector::isStatic(Timestamp t) const {
+  if (!imuQuiet()) return false;
+  const bool recent = t - last_verdict_t_ <= fromSeconds(options_.radar_memory_s);
+  return !(recent && last_verdict_ == RadarVerdict::kMoving);
+}
+
+void StandstillDetector::refresh(Timestamp t) {
+  const bool s = isStatic(t);
+  if (s && !static_now_) static_since_ = t;
+  static_now_ = s;
+}
+
+double StandstillDetector::staticDuration(Timestamp t) const { return static_now_ ? toSeconds(t - static_since_) : 0.0; }
+
+}  // namespace mrio

@@ -1,0 +1,292 @@
+#include "mrio/estimators/ego_velocity/ego_velocity.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace mrio {
+
+EgoVelocityMethod egoVelocityMethodFromString(const std::string& name) {
+  if (name == "least_squares") return EgoVelocityMethod::kLeastSquares;
+  if (name == "total_least_squares") return EgoVelocityMethod::kTotalLeastSquares;
+  if (name == "ransac") return EgoVelocityMethod::kRansac;
+  throw std::invalid_argument("unknown ego-velocity method '" + name +
+                              "' (least_squares, total_least_squares, ransac)");
+}
+
+std::string toString(EgoVelocityMethod method) {
+  switch (method) {
+    case EgoVelocityMethod::kLeastSquares:
+      return "least_squares";
+    case EgoVelocityMethod::kTotalLeastSquares:
+      return "total_least_squares";
+    case EgoVelocityMethod::kRansac:
+      return "ransac";
+  }
+  return "?";
+}
+
+const char* toString(RejectReason reason) {
+  switch (reason) {
+    case RejectReason::kNonFinite:
+      return "non_finite";
+    case RejectReason::kInnerRadius:
+      return "inner_radius";
+    case RejectReason::kOuterRadius:
+      return "outer_radius";
+    case RejectReason::kZBand:
+      return "z_band";
+    case RejectReason::kIntensity:
+      return "intensity";
+    case RejectReason::kDopplerRange:
+      return "doppler_range";
+    case RejectReason::kOutlier:
+      return "doppler_outlier";
+  }
+  return "?";
+}
+
+const char* toString(EgoVelocityResult::Status status) {
+  switch (status) {
+    case EgoVelocityResult::Status::kOk:
+      return "ok";
+    case EgoVelocityResult::Status::kStatic:
+      return "static";
+    case EgoVelocityResult::Status::kTooFewPoints:
+      return "too_few_points";
+    case EgoVelocityResult::Status::kDegenerate:
+      return "degenerate";
+  }
+  return "?";
+}
+
+std::string EgoVelocityOptions::validate() const {
+  if (min_points < 3) return "ego_velocity.min_points must be >= 3 (three unknowns)";
+  if (!(max_condition > 1.0)) return "ego_velocity.max_condition must be > 1";
+  if (!(doppler_sigma > 0.0)) return "ego_velocity.doppler_sigma must be > 0";
+  if (!(direction_sigma > 0.0)) return "ego_velocity.direction_sigma must be > 0";
+  if (!(outlier_sigmas > 0.0)) return "ego_velocity.outlier_sigmas must be > 0";
+  if (outlier_min_abs < 0.0) return "ego_velocity.outlier_min_abs must be >= 0";
+  if (outlier_iterations < 0) return "ego_velocity.outlier_iterations must be >= 0";
+  if (!(zero_fraction > 0.0 && zero_fraction <= 1.0)) return "ego_velocity.zero_fraction must be in (0, 1]";
+  if (zero_min_points < 1) return "ego_velocity.zero_min_points must be >= 1";
+  if (!(ransac_inlier_threshold > 0.0)) return "ego_velocity.ransac_inlier_threshold must be > 0";
+  if (!(ransac_outlier_probability > 0.0 && ransac_outlier_probability < 1.0))
+    return "ego_velocity.ransac_outlier_probability must be in (0, 1)";
+  if (!(ransac_success_probability > 0.0 && ransac_success_probability < 1.0))
+    return "ego_velocity.ransac_success_probability must be in (0, 1)";
+  return "";
+}
+
+std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vector<RadarPoint>& points,
+                                     RunStats* stats) {
+  std::vector<RadarPoint> kept;
+  kept.reserve(points.size());
+  const RadarFilter& f = radar.filter;
+  auto reject = [&](RejectReason r) {
+    if (stats) stats->count(std::string("reject/") + toString(r));
+  };
+  for (const RadarPoint& p : points) {
+    if (!p.p_r.allFinite() || !std::isfinite(p.doppler)) {
+      reject(RejectReason::kNonFinite);
+      continue;
+    }
+    const double range = p.p_r.norm();
+    if (range < f.inner_radius) {
+      reject(RejectReason::kInnerRadius);
+      continue;
+    }
+    if (range > f.outer_radius) {
+      reject(RejectReason::kOuterRadius);
+      continue;
+    }
+    if (std::abs(p.doppler) > f.max_abs_doppler) {
+      reject(RejectReason::kDopplerRange);
+      continue;
+    }
+    if (p.intensity < f.min_intensity) {
+      reject(RejectReason::kIntensity);
+      continue;
+    }
+    const double z_b = (radar.T_br * p.p_r).z();
+    if (z_b < f.z_min || z_b > f.z_max) {
+      reject(RejectReason::kZBand);
+      continue;
+    }
+    kept.push_back(p);
+  }
+  return kept;
+}
+
+EgoVelocitySolver::EgoVelocitySolver(const EgoVelocityOptions& options, const Rig& rig)
+    : options_(options), rig_(rig), rng_(options.ransac_seed) {
+  const std::string err = options_.validate();
+  if (!err.empty()) throw std::invalid_argument(err);
+}
+
+EgoVelocityResult EgoVelocitySolver::solve(const std::vector<const RadarScan*>& slot,
+                                           const Eigen::Vector3d& omega_b, RunStats* stats) {
+  std::vector<Row> rows;
+  for (const RadarScan* scan : slot) {
+    if (scan->radar_id < 0 || scan->radar_id >= static_cast<int>(rig_.radars.size()))
+      throw std::out_of_range("radar scan with radar_id " + std::to_string(scan->radar_id) +
+                              " outside the rig's " + std::to_string(rig_.radars.size()) + " radars");
+    const RadarExtrinsic& radar = rig_.radars[static_cast<std::size_t>(scan->radar_id)];
+    const Eigen::Matrix3d R_br = radar.T_br.R();
+    const Eigen::Vector3d lever_velocity_b = omega_b.cross(radar.T_br.p);
+    for (const RadarPoint& p : filterPoints(radar, scan->points, stats)) {
+      const Eigen::Vector3d d_b = R_br * (p.p_r / p.p_r.norm());
+      rows.push_back({-d_b, p.doppler + d_b.dot(lever_velocity_b), (radar.T_br * p.p_r).cast<float>()});
+    }
+  }
+  return solveRows(rows, stats);
+}
+
+bool EgoVelocitySolver::fit(const std::vector<Row>& rows, const std::vector<int>& idx, bool total_least_squares,
+                            Eigen::Vector3d* v, double* condition) const {
+  Eigen::Matrix3d HtH = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d Hty = Eigen::Vector3d::Zero();
+  for (int i : idx) {
+    const Row& r = rows[static_cast<std::size_t>(i)];
+    HtH += r.h * r.h.transpose();
+    Hty += r.h * r.y;
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(HtH);
+  const double lmin = std::max(eig.eigenvalues()(0), 0.0);
+  const double lmax = eig.eigenvalues()(2);
+  *condition = lmin > 0.0 ? std::sqrt(lmax / lmin) : std::numeric_limits<double>::infinity();
+  if (!(lmax > 0.0) || *condition > options_.max_condition) return false;
+  if (!total_least_squares) {
+    *v = eig.eigenvectors() * (eig.eigenvectors().transpose() * Hty).cwiseQuotient(eig.eigenvalues());
+    return true;
+  }
+  // Errors in variables: scale the Doppler column so its noise matches the direction noise,
+  // then take the right singular vector of the smallest singular value of [H, s y].
+  const double s = options_.direction_sigma / options_.doppler_sigma;
+  Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
+  for (int i : idx) {
+    const Row& r = rows[static_cast<std::size_t>(i)];
+    Eigen::Vector4d a;
+    a << r.h, s * r.y;
+    A += a * a.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig4(A);
+  const Eigen::Vector4d z = eig4.eigenvectors().col(0);
+  if (std::abs(z(3)) < 1e-9) return false;
+  *v = -z.head<3>() / (s * z(3));
+  return v->allFinite();
+}
+
+std::vector<int> EgoVelocitySolver::ransacInliers(const std::vector<Row>& rows) {
+  const int n = static_cast<int>(rows.size());
+  const double p_out = options_.ransac_outlier_probability;
+  const int iterations = static_cast<int>(std::ceil(std::log(1.0 - options_.ransac_success_probability) /
+                                                    std::log(1.0 - std::pow(1.0 - p_out, 3))));
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::vector<int> best;
+  std::vector<int> all(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = i;
+  for (int it = 0; it < iterations; ++it) {
+    std::vector<int> sample{pick(rng_), pick(rng_), pick(rng_)};
+    if (sample[0] == sample[1] || sample[0] == sample[2] || sample[1] == sample[2]) continue;
+    Eigen::Matrix3d H;
+    Eigen::Vector3d y;
+    for (int k = 0; k < 3; ++k) {
+      H.row(k) = rows[static_cast<std::size_t>(sample[static_cast<std::size_t>(k)])].h.transpose();
+      y(k) = rows[static_cast<std::size_t>(sample[static_cast<std::size_t>(k)])].y;
+    }
+    Eigen::FullPivLU<Eigen::Matrix3d> lu(H);
+    if (lu.rank() < 3) continue;
+    const Eigen::Vector3d v = lu.solve(y);
+    std::vector<int> inliers;
+    for (int i = 0; i < n; ++i) {
+      const Row& r = rows[static_cast<std::size_t>(i)];
+      if (std::abs(r.h.dot(v) - r.y) < options_.ransac_inlier_threshold) inliers.push_back(i);
+    }
+    if (inliers.size() > best.size()) best = std::move(inliers);
+  }
+  return best.size() >= 3 ? best : all;
+}
+
+EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, RunStats* stats) {
+  EgoVelocityResult res;
+  res.n_points = static_cast<int>(rows.size());
+  const int n = res.n_points;
+
+  // Zero velocity: with TI static clutter removal a standing robot sees few points, all ~0 Doppler.
+  int n_zero = 0;
+  for (const Row& r : rows) n_zero += std::abs(r.y) < options_.zero_doppler_abs ? 1 : 0;
+  const bool looks_static = n >= options_.zero_min_points &&
+                            static_cast<double>(n_zero) >= options_.zero_fraction * static_cast<double>(n);
+
+  std::vector<int> idx;
+  if (options_.method == EgoVelocityMethod::kRansac && n >= options_.min_points) {
+    idx = ransacInliers(rows);
+  } else {
+    for (int i = 0; i < n; ++i) idx.push_back(i);
+  }
+  const bool tls = options_.method == EgoVelocityMethod::kTotalLeastSquares;
+
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  double condition = 0.0;
+  bool solved = static_cast<int>(idx.size()) >= options_.min_points && fit(rows, idx, tls, &v, &condition);
+  for (int iter = 0; solved && iter < options_.outlier_iterations; ++iter) {
+    std::vector<double> abs_res;
+    abs_res.reserve(idx.size());
+    for (int i : idx) abs_res.push_back(std::abs(rows[static_cast<std::size_t>(i)].h.dot(v) - rows[static_cast<std::size_t>(i)].y));
+    std::vector<double> sorted = abs_res;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+    const double robust_sigma = std::max(1.4826 * sorted[sorted.size() / 2], options_.doppler_sigma);
+    const double gate = std::max(options_.outlier_sigmas * robust_sigma, options_.outlier_min_abs);
+    std::vector<int> kept;
+    for (std::size_t k = 0; k < idx.size(); ++k)
+      if (abs_res[k] <= gate) kept.push_back(idx[k]);
+    if (kept.size() == idx.size()) break;
+    if (static_cast<int>(kept.size()) < options_.min_points) {
+      solved = false;
+      break;
+    }
+    idx = std::move(kept);
+    solved = fit(rows, idx, tls, &v, &condition);
+  }
+  res.condition = condition;
+
+  if (stats) stats->count("reject/doppler_outlier", static_cast<std::int64_t>(rows.size() - idx.size()));
+  if (!solved) {
+    if (looks_static) {
+      // Too few or ill-placed points, but all of them say zero: standstill without a full solve.
+      res.status = EgoVelocityResult::Status::kStatic;
+      res.v_b.setZero();
+      res.cov = Eigen::Matrix3d::Identity() * options_.doppler_sigma * options_.doppler_sigma;
+      res.n_inliers = n;
+      for (const Row& r : rows) res.inliers_b.push_back(r.p_b);
+      return res;
+    }
+    res.status = static_cast<int>(idx.size()) < options_.min_points ? EgoVelocityResult::Status::kTooFewPoints
+                                                                    : EgoVelocityResult::Status::kDegenerate;
+    return res;
+  }
+
+  Eigen::Matrix3d HtH = Eigen::Matrix3d::Zero();
+  double rss = 0.0;
+  for (int i : idx) {
+    const Row& r = rows[static_cast<std::size_t>(i)];
+    HtH += r.h * r.h.transpose();
+    const double e = r.h.dot(v) - r.y;
+    rss += e * e;
+    res.inliers_b.push_back(r.p_b);
+  }
+  const int m = static_cast<int>(idx.size());
+  const double sigma2 = std::max(m > 3 ? rss / (m - 3) : 0.0, options_.doppler_sigma * options_.doppler_sigma);
+  res.v_b = v;
+  res.cov = sigma2 * HtH.inverse();
+  res.n_inliers = m;
+  res.residual_rms = std::sqrt(rss / m);
+  res.status = looks_static && v.norm() < options_.zero_doppler_abs ? EgoVelocityResult::Status::kStatic
+                                                                     : EgoVelocityResult::Status::kOk;
+  return res;
+}
+
+}  // namespace mrio

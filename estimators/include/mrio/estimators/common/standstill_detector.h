@@ -1,0 +1,60 @@
+#pragma once
+// Standstill from the data: the radar says static (or, with static clutter removal, says
+// nothing) and the IMU is quiet over a sliding window. No fixed initial static duration.
+#include <Eigen/Core>
+#include <deque>
+#include <string>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/core/time.h"
+
+namespace mrio {
+
+struct StandstillOptions {
+  double window_s = 0.4;         ///< IMU statistics window
+  double gyro_std_max = 0.02;    ///< [rad/s] per-axis std in the window
+  double accel_std_max = 0.15;   ///< [m/s^2] per-axis std in the window
+  double moving_speed = 0.08;    ///< [m/s] radar speed above this means moving
+  double radar_memory_s = 0.35;  ///< a radar verdict holds this long
+  double init_static_s = 0.5;    ///< standstill needed before a static initialisation
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, StandstillOptions& o);
+
+class StandstillDetector {
+ public:
+  enum class RadarVerdict { kNone, kStatic, kMoving };
+  explicit StandstillDetector(const StandstillOptions& options) : options_(options) {}
+
+  void addImu(Timestamp t, const Eigen::Vector3d& accel_b, const Eigen::Vector3d& gyro_b);
+  void addRadar(Timestamp t, RadarVerdict verdict);
+  /// IMU quiet and the radar does not say moving (and said static if it spoke recently).
+  bool isStatic(Timestamp t) const;
+  bool imuQuiet() const;
+  bool radarSaysMoving(Timestamp t) const;
+  /// How long the detector has said static without interruption, at time t.
+  double staticDuration(Timestamp t) const;
+  /// Window means (for initialisation: gravity direction and gyro bias).
+  Eigen::Vector3d meanAccel() const { return n_ ? Eigen::Vector3d(sum_a_ / n_) : Eigen::Vector3d::Zero(); }
+  Eigen::Vector3d meanGyro() const { return n_ ? Eigen::Vector3d(sum_g_ / n_) : Eigen::Vector3d::Zero(); }
+  int windowSamples() const { return n_; }
+  /// Call after each input to track the start of the current standstill.
+  void refresh(Timestamp t);
+
+ private:
+  struct Sample {
+    Timestamp t;
+    Eigen::Vector3d a, g;
+  };
+  StandstillOptions options_;
+  std::deque<Sample> window_;
+  Eigen::Vector3d sum_a_ = Eigen::Vector3d::Zero(), sum_a2_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sum_g_ = Eigen::Vector3d::Zero(), sum_g2_ = Eigen::Vector3d::Zero();
+  int n_ = 0;
+  RadarVerdict last_verdict_ = RadarVerdict::kNone;
+  Timestamp last_verdict_t_ = 0;
+  bool static_now_ = false;
+  Timestamp static_since_ = 0;
+};
+
+}  // namespace mrio

@@ -1,0 +1,99 @@
+#pragma once
+// Radar ego-velocity: sensing-radius filtering of each radar's points, then one joint solve
+// over all radars of a time slot for the body velocity v_b, with each radar's lever arm:
+//   v_d = -d_r . R_br^T (v_b + omega_b x p_br)   (static target, d_r unit direction in r)
+#include <Eigen/Core>
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "mrio/core/rig.h"
+#include "mrio/core/stats.h"
+#include "mrio/core/types.h"
+
+namespace mrio {
+
+enum class EgoVelocityMethod {
+  kLeastSquares,       ///< the paper: (H^T H)^-1 H^T y after sensing-radius filtering
+  kTotalLeastSquares,  ///< errors-in-variables solve: unbiased when directions are noisy
+  kRansac,             ///< RANSAC inlier set, then least squares (the EKF-RIO front end)
+};
+EgoVelocityMethod egoVelocityMethodFromString(const std::string& name);  ///< throws on unknown
+std::string toString(EgoVelocityMethod method);
+
+struct EgoVelocityOptions {
+  EgoVelocityMethod method = EgoVelocityMethod::kLeastSquares;
+  int min_points = 5;             ///< fewer inliers: no solution
+  double max_condition = 50.0;    ///< sqrt of eigenvalue ratio of H^T H; above: degenerate
+  double doppler_sigma = 0.05;    ///< [m/s] floor of the per-point noise (quantisation ~0.125/sqrt(12))
+  double direction_sigma = 0.06;  ///< [rad] angle noise of the directions (TLS weighting)
+  double outlier_sigmas = 3.0;    ///< reject |residual| > k * robust sigma, then re-solve
+  double outlier_min_abs = 0.15;  ///< [m/s] never reject residuals below this
+  int outlier_iterations = 3;
+  // Zero velocity: static clutter removal leaves static scans nearly empty or all zero.
+  double zero_doppler_abs = 0.05;  ///< [m/s] a point counts as zero Doppler below this
+  double zero_fraction = 0.9;      ///< this share of zero-Doppler points means standstill
+  int zero_min_points = 2;
+  // RANSAC (3-point samples as in the EKF-RIO front end)
+  double ransac_inlier_threshold = 0.15;
+  double ransac_outlier_probability = 0.4;
+  double ransac_success_probability = 0.9999;
+  std::uint32_t ransac_seed = 42;
+
+  /// Empty string when valid, else what is wrong (Ceres Solver::Options::IsValid style).
+  std::string validate() const;
+};
+
+/// Why a point was rejected (counted per reason in the run summary).
+enum class RejectReason { kNonFinite, kInnerRadius, kOuterRadius, kZBand, kIntensity, kDopplerRange, kOutlier };
+const char* toString(RejectReason reason);
+
+/// Applies one radar's RadarFilter. Keeps points that pass; counts the others in `stats`
+/// under "reject/<reason>".
+std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vector<RadarPoint>& points,
+                                     RunStats* stats);
+
+struct EgoVelocityResult {
+  enum class Status { kOk, kStatic, kTooFewPoints, kDegenerate };
+  Status status = Status::kTooFewPoints;
+  Eigen::Vector3d v_b = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Identity();
+  int n_points = 0;   ///< after the sensing-radius filter
+  int n_inliers = 0;  ///< used in the final solve
+  double residual_rms = 0.0;
+  double condition = 0.0;
+  std::vector<Eigen::Vector3f> inliers_b;  ///< inlier positions in the body frame (for the map)
+  bool ok() const { return status == Status::kOk || status == Status::kStatic; }
+};
+const char* toString(EgoVelocityResult::Status status);
+
+class EgoVelocitySolver {
+ public:
+  EgoVelocitySolver(const EgoVelocityOptions& options, const Rig& rig);  ///< throws if invalid
+
+  /// Joint solve over the scans of one slot (any subset of the rig's radars). `omega_b` is the
+  /// body angular rate (bias-corrected gyro) for the lever-arm term.
+  EgoVelocityResult solve(const std::vector<const RadarScan*>& slot, const Eigen::Vector3d& omega_b,
+                          RunStats* stats);
+
+  const EgoVelocityOptions& options() const { return options_; }
+
+ private:
+  struct Row {
+    Eigen::Vector3d h;  ///< -d_b, the regressor
+    double y;           ///< v_d + d_b . (omega x p_br)
+    Eigen::Vector3f p_b;
+  };
+  EgoVelocityResult solveRows(const std::vector<Row>& rows, RunStats* stats);
+  /// Solves on rows[idx] with the configured estimator; false if degenerate.
+  bool fit(const std::vector<Row>& rows, const std::vector<int>& idx, bool total_least_squares,
+           Eigen::Vector3d* v, double* condition) const;
+  std::vector<int> ransacInliers(const std::vector<Row>& rows);
+
+  EgoVelocityOptions options_;
+  Rig rig_;
+  std::mt19937 rng_;
+};
+
+}  // namespace mrio

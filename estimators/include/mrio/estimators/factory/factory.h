@@ -1,0 +1,25 @@
+#pragma once
+// Creates estimators by name. Callers (CLI, ROS node, comparison runner) see only Estimator.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/core/rig.h"
+#include "mrio/estimators/estimator.h"
+#include "mrio/estimators/mrio_ekf/mrio_ekf.h"
+
+namespace mrio {
+
+/// Options of every estimator, one section each in the YAML config.
+struct EstimatorSettings {
+  MrioEkfOptions mrio_ekf;
+};
+void visitOptions(OptionsVisitor& v, EstimatorSettings& s);
+
+std::vector<std::string> availableEstimators();
+/// Throws std::invalid_argument naming the estimator and listing the available ones.
+std::unique_ptr<Estimator> createEstimator(const std::string& name, const EstimatorSettings& settings,
+                                           const Rig& rig);
+
+}  // namespace mrio

@@ -1,0 +1,96 @@
+#pragma once
+// `mrio-ekf`: the MRIO two-stage EKF front end (paper, Algorithm 1).
+//   radar scans -> sensing-radius filter -> joint ego-velocity per time slot
+//   IMU -> Stage I (bias-aware EKF: attitude, velocity, accel offset, gyro bias)
+//       -> Stage II (pose EKF, 2d or 3d) with asynchronous radar-velocity and yaw updates
+// Standstills are detected from the data and used for initialisation, zero-velocity updates
+// and gyro-bias calibration.
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/standstill_detector.h"
+#include "mrio/estimators/ego_velocity/ego_velocity.h"
+#include "mrio/estimators/estimator.h"
+#include "mrio/estimators/stage1/bias_aware_ekf.h"
+#include "mrio/estimators/stage2/pose_ekf.h"
+
+namespace mrio {
+
+void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o);
+
+struct MrioEkfOptions {
+  EgoVelocityOptions ego_velocity;
+  Stage1Options stage1;
+  Stage2Options stage2;
+  StandstillOptions standstill;
+  double slot_window_s = 0.025;   ///< scans of different radars this close form one slot
+  std::string heading_source = "gyro";  ///< "gyro" (Stage I yaw) or "ahrs" (IMU yaw, drift-compensated)
+  double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
+  double max_imu_gap_s = 0.1;     ///< longer gaps are reported and bridged with one step
+  bool output_imu_rate = false;   ///< also output a state at every IMU sample
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, MrioEkfOptions& o);
+
+class MrioEkf : public Estimator {
+ public:
+  MrioEkf(const MrioEkfOptions& options, const Rig& rig);  ///< throws on invalid options
+  std::string name() const override { return "mrio-ekf"; }
+  void addImu(const ImuSample& imu) override;
+  void addRadarScan(const RadarScan& scan) override;
+  void finish() override;
+  std::vector<EstimatorOutput> takeOutputs() override;
+  const RunStats& stats() const override { return stats_; }
+  std::vector<std::string> notes() const override { return notes_; }
+
+  bool initialized() const { return stage1_.initialized(); }
+  const BiasAwareEkf& stage1() const { return stage1_; }
+  /// Current state (valid once initialised).
+  NavState currentState() const;
+
+ private:
+  void processSlot();
+  void tryInitialize(const EgoVelocityResult* radar);
+  void initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Eigen::Vector3d& v_b, const Eigen::Vector3d& b_g,
+                    double gyro_bias_sigma, const std::string& how);
+  void propagate(const BodyImu& imu);
+  Eigen::Quaterniond outputAttitude() const;
+  double headingMeasurement() const;
+
+  MrioEkfOptions options_;
+  Rig rig_;
+  ImuFrontend imu_frontend_;
+  EgoVelocitySolver ego_solver_;
+  StandstillDetector standstill_;
+  BiasAwareEkf stage1_;
+  PoseEkf2d stage2_2d_;
+  PoseEkf3d stage2_3d_;
+  bool mode_3d_;
+
+  std::optional<BodyImu> last_imu_;
+  Timestamp t_filter_ = 0;  ///< time the filters are propagated to
+  double z_2d_ = 0.0;       ///< height integrated outside the 2d filter
+
+  // Current slot: scans and the filter's predicted body velocity at its first scan.
+  std::vector<RadarScan> slot_;
+  Eigen::Vector3d slot_v1_pred_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d slot_v2_pred_ = Eigen::Vector3d::Zero();
+  double slot_s2_pred_ = 0.0;
+
+  // Gyro accumulated since the last slot (zero-rate updates during standstill).
+  Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();
+  int gyro_count_ = 0;
+  // AHRS heading drift learned at standstills.
+  double ahrs_yaw_offset_ = 0.0;
+  std::optional<double> ahrs_static_yaw_;
+
+  std::vector<EstimatorOutput> outputs_;
+  RunStats stats_;
+  std::vector<std::string> notes_;
+};
+
+}  // namespace mrio

@@ -1,0 +1,85 @@
+#pragma once
+// Stage I: the bias-aware EKF. Fuses radar ego-velocity with IMU acceleration and estimates
+// the accelerometer offset online, next to velocity (the paper's Eq. offset_kinematics with an
+// explicit 3-axis offset). Gravity is removed with an attitude propagated from the gyro and
+// corrected by the same velocity updates, so tilt errors and offset are told apart once the
+// robot turns. Error state (right perturbation, conventions.h):
+//   [dtheta (3, body), dv_w (3), db_a (3), db_g (3)]
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+
+#include "mrio/core/options_visitor.h"
+
+namespace mrio {
+
+struct Stage1Options {
+  // Continuous-time noise densities. Defaults suit MEMS IMUs of the Pixhawk / ADIS class;
+  // the accelerometer offset walk is loose on purpose: it also absorbs temperature drift and
+  // gravity-projection errors on slopes (the paper's point).
+  double accel_noise = 0.02;        ///< [m/s^2/sqrt(Hz)]
+  double gyro_noise = 0.002;        ///< [rad/s/sqrt(Hz)]
+  double accel_bias_walk = 2e-3;    ///< [m/s^3/sqrt(Hz)]
+  double gyro_bias_walk = 2e-5;     ///< [rad/s^2/sqrt(Hz)]
+  double init_accel_bias_sigma = 0.1;  ///< [m/s^2]
+  double init_gyro_bias_sigma = 0.01;  ///< [rad/s] after a static initialisation
+  double init_tilt_sigma = 0.02;       ///< [rad]
+  double init_yaw_sigma = 1e-4;        ///< [rad] odometry frame: yaw defined at start
+  double init_velocity_sigma = 0.05;   ///< [m/s]
+  double zero_velocity_sigma = 0.01;   ///< [m/s] standstill pseudo-measurement
+  double zero_rate_sigma = 0.002;      ///< [rad/s] standstill gyro pseudo-measurement (per sample)
+  double velocity_gate_chi2 = 16.27;   ///< chi-square 3 dof, p = 0.001; <= 0 disables
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, Stage1Options& o);
+
+class BiasAwareEkf {
+ public:
+  using Vec3 = Eigen::Vector3d;
+  using Mat3 = Eigen::Matrix3d;
+  using Mat12 = Eigen::Matrix<double, 12, 12>;
+  static constexpr int kTheta = 0, kVel = 3, kBa = 6, kBg = 9;
+
+  explicit BiasAwareEkf(const Stage1Options& options);
+
+  /// Starts the filter at attitude q_wb, velocity v_w, gyro bias b_g (all in body frame).
+  void initialize(const Eigen::Quaterniond& q_wb, const Vec3& v_w, const Vec3& b_g, double gyro_bias_sigma);
+  bool initialized() const { return initialized_; }
+
+  /// One IMU step of length dt with body-frame specific force and angular rate.
+  void propagate(const Vec3& accel_b, const Vec3& gyro_b, double dt);
+  /// Radar ego-velocity in the body frame. `v_b_predicted_at_measurement` is this filter's
+  /// v_b at the measurement time (measurements are applied up to a slot late). Returns false
+  /// when the innovation gate rejects it.
+  bool updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement,
+                          double* nis = nullptr);
+  /// Standstill: v = 0 and the mean gyro over `n_samples` samples equals the gyro bias.
+  void updateZeroVelocity();
+  void updateZeroRate(const Vec3& mean_gyro_b, int n_samples);
+
+  Eigen::Quaterniond q_wb() const { return q_wb_; }
+  Vec3 v_w() const { return v_w_; }
+  Vec3 v_b() const { return q_wb_.conjugate() * v_w_; }
+  Vec3 accelBias() const { return b_a_; }
+  Vec3 gyroBias() const { return b_g_; }
+  Vec3 accelBiasVariance() const { return P_.block<3, 3>(kBa, kBa).diagonal(); }
+  /// Bias- and gravity-free body acceleration for a measured specific force.
+  Vec3 correctedAccel(const Vec3& accel_b) const;
+  const Mat12& covariance() const { return P_; }
+  const Stage1Options& options() const { return options_; }
+
+ private:
+  template <int M>
+  void update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,
+              const Eigen::Matrix<double, M, M>& R);
+
+  Stage1Options options_;
+  bool initialized_ = false;
+  Eigen::Quaterniond q_wb_ = Eigen::Quaterniond::Identity();
+  Vec3 v_w_ = Vec3::Zero();
+  Vec3 b_a_ = Vec3::Zero();
+  Vec3 b_g_ = Vec3::Zero();
+  Mat12 P_ = Mat12::Identity();
+};
+
+}  // namespace mrio

@@ -1,0 +1,72 @@
+#pragma once
+// Stage II: the pose EKF at IMU rate, fed with Stage I's bias-corrected acceleration and
+// updated asynchronously with radar ego-velocity and IMU yaw (Joseph form).
+//  - PoseEkf2d: the paper's ground-robot state [x, y, v, yaw].
+//  - PoseEkf3d: [p_w, v_b] with attitude from Stage I, for platforms that pitch and roll.
+#include <Eigen/Core>
+#include <string>
+
+#include "mrio/core/options_visitor.h"
+
+namespace mrio {
+
+struct Stage2Options {
+  std::string mode = "3d";           ///< "2d" (x, y, v, yaw) or "3d" (position, body velocity)
+  double accel_noise = 0.05;         ///< [m/s^2/sqrt(Hz)] corrected acceleration, incl. offset error
+  double gyro_noise = 0.002;         ///< [rad/s/sqrt(Hz)] yaw rate (2d)
+  double position_noise = 1e-4;      ///< [m/sqrt(Hz)] keeps P well conditioned
+  double yaw_update_sigma = 0.01;    ///< [rad] IMU yaw measurement (2d)
+  double zero_velocity_sigma = 0.01;  ///< [m/s]
+  double velocity_gate_chi2 = 16.27;  ///< chi-square gate (3 dof in 3d, 1 dof uses 10.83); <= 0 off
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, Stage2Options& o);
+
+class PoseEkf2d {
+ public:
+  using Vec4 = Eigen::Vector4d;
+  using Mat4 = Eigen::Matrix4d;
+  explicit PoseEkf2d(const Stage2Options& options) : options_(options) {}
+  void initialize(double x, double y, double v, double yaw, double sigma_v);
+  /// `horizontal` is the horizontal share of the forward axis (cos of pitch) for slopes.
+  void propagate(double accel_forward, double yaw_rate, double horizontal, double dt);
+  bool updateSpeed(double z, double variance);
+  void updateYaw(double yaw, double variance);
+  void updateZeroVelocity() { updateSpeed(0.0, options_.zero_velocity_sigma * options_.zero_velocity_sigma); }
+  const Vec4& state() const { return x_; }
+  const Mat4& covariance() const { return P_; }
+  double speed() const { return x_(2); }
+  double yaw() const { return x_(3); }
+
+ private:
+  void update(const Eigen::Matrix<double, 1, 4>& H, double innovation, double variance);
+  Stage2Options options_;
+  Vec4 x_ = Vec4::Zero();
+  Mat4 P_ = Mat4::Identity();
+};
+
+class PoseEkf3d {
+ public:
+  using Vec3 = Eigen::Vector3d;
+  using Mat3 = Eigen::Matrix3d;
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  explicit PoseEkf3d(const Stage2Options& options) : options_(options) {}
+  void initialize(const Vec3& p_w, const Vec3& v_b, double sigma_v);
+  /// accel_b: bias- and gravity-free body acceleration; omega_b: body rate; R_wb from Stage I.
+  void propagate(const Vec3& accel_b, const Vec3& omega_b, const Mat3& R_wb, double dt);
+  /// Radar ego-velocity; `v_b_predicted_at_measurement` as in Stage I (late slots).
+  bool updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement);
+  void updateZeroVelocity();
+  Vec3 p_w() const { return x_.head<3>(); }
+  Vec3 v_b() const { return x_.tail<3>(); }
+  const Mat6& covariance() const { return P_; }
+
+ private:
+  void applyVelocity(const Vec3& innovation, const Mat3& R);
+  Stage2Options options_;
+  Vec6 x_ = Vec6::Zero();
+  Mat6 P_ = Mat6::Identity();
+};
+
+}  // namespace mrio

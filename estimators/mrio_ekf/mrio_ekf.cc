@@ -1,0 +1,302 @@
+#include "mrio/estimators/mrio_ekf/mrio_ekf.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "mrio/core/so3.h"
+
+namespace mrio {
+
+void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
+  std::string method = toString(o.method);
+  v.choice("method", method, {"least_squares", "total_least_squares", "ransac"});
+  o.method = egoVelocityMethodFromString(method);
+  v.field("min_points", o.min_points);
+  v.field("max_condition", o.max_condition);
+  v.field("doppler_sigma", o.doppler_sigma);
+  v.field("direction_sigma", o.direction_sigma);
+  v.field("outlier_sigmas", o.outlier_sigmas);
+  v.field("outlier_min_abs", o.outlier_min_abs);
+  v.field("outlier_iterations", o.outlier_iterations);
+  v.field("zero_doppler_abs", o.zero_doppler_abs);
+  v.field("zero_fraction", o.zero_fraction);
+  v.field("zero_min_points", o.zero_min_points);
+  v.field("ransac_inlier_threshold", o.ransac_inlier_threshold);
+  v.field("ransac_outlier_probability", o.ransac_outlier_probability);
+  v.field("ransac_success_probability", o.ransac_success_probability);
+  int seed = static_cast<int>(o.ransac_seed);
+  v.field("ransac_seed", seed);
+  o.ransac_seed = static_cast<std::uint32_t>(seed);
+}
+
+void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
+  v.section("ego_velocity", [&](OptionsVisitor& s) { visitOptions(s, o.ego_velocity); });
+  v.section("stage1", [&](OptionsVisitor& s) { visitOptions(s, o.stage1); });
+  v.section("stage2", [&](OptionsVisitor& s) { visitOptions(s, o.stage2); });
+  v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
+  v.field("slot_window_s", o.slot_window_s);
+  v.choice("heading_source", o.heading_source, {"gyro", "ahrs"});
+  v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
+  v.field("max_imu_gap_s", o.max_imu_gap_s);
+  v.field("output_imu_rate", o.output_imu_rate);
+}
+
+std::string MrioEkfOptions::validate() const {
+  for (const std::string& e : {ego_velocity.validate(), stage1.validate(), stage2.validate(), standstill.validate()})
+    if (!e.empty()) return e;
+  if (!(slot_window_s >= 0.0 && slot_window_s < 0.1)) return "slot_window_s must be in [0, 0.1) s";
+  if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
+  if (!(dynamic_init_gyro_bias_sigma > 0.0)) return "dynamic_init_gyro_bias_sigma must be > 0";
+  if (!(max_imu_gap_s > 0.0)) return "max_imu_gap_s must be > 0";
+  return "";
+}
+
+namespace {
+const MrioEkfOptions& validated(const MrioEkfOptions& o) {
+  const std::string e = o.validate();
+  if (!e.empty()) throw std::invalid_argument("mrio-ekf options: " + e);
+  return o;
+}
+}  // namespace
+
+MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
+    : options_(validated(options)),
+      rig_(rig),
+      imu_frontend_(rig.T_bi),
+      ego_solver_(options.ego_velocity, rig),
+      standstill_(options.standstill),
+      stage1_(options.stage1),
+      stage2_2d_(options.stage2),
+      stage2_3d_(options.stage2),
+      mode_3d_(options.stage2.mode == "3d") {
+  if (rig.radars.empty()) throw std::invalid_argument("mrio-ekf: the rig has no radar");
+}
+
+void MrioEkf::addImu(const ImuSample& raw) {
+  const BodyImu imu = imu_frontend_.toBody(raw);
+  if (last_imu_ && imu.t <= last_imu_->t) {
+    stats_.count("imu/out_of_order_dropped");
+    return;
+  }
+  stats_.count("imu/samples");
+  standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
+  if (!slot_.empty() && imu.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
+  if (!initialized()) {
+    tryInitialize(nullptr);
+    last_imu_ = imu;
+    if (initialized()) t_filter_ = imu.t;
+    return;
+  }
+  {
+    ScopedTimer timer(stats_, "imu_propagation");
+    propagate(imu);
+  }
+  last_imu_ = imu;
+  gyro_sum_ += imu.gyro_b;
+  ++gyro_count_;
+  if (options_.output_imu_rate) outputs_.push_back({currentState(), {}, false});
+}
+
+void MrioEkf::propagate(const BodyImu& imu) {
+  const double dt = toSeconds(imu.t - t_filter_);
+  if (!(dt > 0.0)) return;
+  if (dt > options_.max_imu_gap_s) stats_.count("imu/gaps_bridged");
+  // Trapezoidal inputs over the step.
+  const Eigen::Vector3d a = last_imu_ ? 0.5 * (imu.accel_b + last_imu_->accel_b) : imu.accel_b;
+  const Eigen::Vector3d w = last_imu_ ? 0.5 * (imu.gyro_b + last_imu_->gyro_b) : imu.gyro_b;
+  stage1_.propagate(a, w, dt);
+  const Eigen::Vector3d a_corr = stage1_.correctedAccel(a);
+  const Eigen::Vector3d w_corr = w - stage1_.gyroBias();
+  const Eigen::Matrix3d R_wb = stage1_.q_wb().toRotationMatrix();
+  if (mode_3d_) {
+    stage2_3d_.propagate(a_corr, w_corr, R_wb, dt);
+  } else {
+    const Eigen::Vector3d forward_w = R_wb.col(0);
+    const double roll = rollOf(R_wb), pitch = pitchOf(R_wb);
+    const double yaw_rate = (std::sin(roll) * w_corr.y() + std::cos(roll) * w_corr.z()) / std::cos(pitch);
+    z_2d_ += stage2_2d_.speed() * forward_w.z() * dt;
+    stage2_2d_.propagate(a_corr.x(), yaw_rate, std::hypot(forward_w.x(), forward_w.y()), dt);
+  }
+  t_filter_ = imu.t;
+}
+
+void MrioEkf::addRadarScan(const RadarScan& scan) {
+  if (scan.radar_id < 0 || scan.radar_id >= static_cast<int>(rig_.radars.size()))
+    throw std::invalid_argument("mrio-ekf: scan at t=" + formatTime(scan.t) + " has radar_id " +
+                                std::to_string(scan.radar_id) + " but the rig has " +
+                                std::to_string(rig_.radars.size()) + " radars");
+  stats_.count("radar/scans");
+  stats_.count("radar/points", static_cast<std::int64_t>(scan.points.size()));
+  if (!slot_.empty() && scan.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
+  if (slot_.empty()) {
+    slot_v1_pred_ = stage1_.v_b();
+    slot_v2_pred_ = stage2_3d_.v_b();
+    slot_s2_pred_ = stage2_2d_.speed();
+  }
+  slot_.push_back(scan);
+}
+
+void MrioEkf::finish() {
+  if (!slot_.empty()) processSlot();
+}
+
+std::vector<EstimatorOutput> MrioEkf::takeOutputs() {
+  std::vector<EstimatorOutput> out;
+  out.swap(outputs_);
+  return out;
+}
+
+void MrioEkf::processSlot() {
+  ScopedTimer slot_timer(stats_, "radar_slot");
+  const Timestamp t_slot = slot_.front().t;
+  std::vector<const RadarScan*> scans;
+  for (const RadarScan& s : slot_) scans.push_back(&s);
+  const Eigen::Vector3d omega_b =
+      last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();
+  EgoVelocityResult ego;
+  {
+    ScopedTimer timer(stats_, "ego_velocity");
+    ego = ego_solver_.solve(scans, omega_b, &stats_);
+  }
+  slot_.clear();
+  stats_.count("radar/slots");
+  stats_.count(std::string("ego_velocity/") + toString(ego.status));
+
+  using Verdict = StandstillDetector::RadarVerdict;
+  Verdict verdict = Verdict::kNone;
+  if (ego.status == EgoVelocityResult::Status::kStatic) verdict = Verdict::kStatic;
+  if (ego.status == EgoVelocityResult::Status::kOk && ego.v_b.norm() > options_.standstill.moving_speed)
+    verdict = Verdict::kMoving;
+  standstill_.addRadar(t_slot, verdict);
+
+  if (!initialized()) {
+    tryInitialize(&ego);
+    gyro_sum_.setZero();
+    gyro_count_ = 0;
+    if (!initialized()) return;
+  }
+
+  ScopedTimer update_timer(stats_, "filter_update");
+  const bool is_static = standstill_.isStatic(t_filter_);
+  if (is_static) {
+    stats_.count("standstill/updates");
+    stage1_.updateZeroVelocity();
+    if (gyro_count_ > 0) stage1_.updateZeroRate(gyro_sum_ / gyro_count_, gyro_count_);
+    if (mode_3d_) {
+      stage2_3d_.updateZeroVelocity();
+    } else {
+      stage2_2d_.updateZeroVelocity();
+    }
+  } else if (ego.ok()) {
+    if (stage1_.updateBodyVelocity(ego.v_b, ego.cov, slot_v1_pred_)) {
+      stats_.count("stage1/velocity_updates");
+    } else {
+      stats_.count("stage1/velocity_gated");
+    }
+    bool accepted;
+    if (mode_3d_) {
+      accepted = stage2_3d_.updateBodyVelocity(ego.v_b, ego.cov, slot_v2_pred_);
+    } else {
+      accepted = stage2_2d_.updateSpeed(ego.v_b.x() + stage2_2d_.speed() - slot_s2_pred_, ego.cov(0, 0));
+    }
+    stats_.count(accepted ? "stage2/velocity_updates" : "stage2/velocity_gated");
+  }
+  if (!mode_3d_) {
+    const double s = options_.stage2.yaw_update_sigma;
+    stage2_2d_.updateYaw(headingMeasurement(), s * s);
+  }
+  // AHRS heading drift: whatever the AHRS yaw does while the robot stands still is drift.
+  if (last_imu_ && last_imu_->has_orientation) {
+    const double yaw = yawOf(last_imu_->q_wb);
+    if (is_static && ahrs_static_yaw_) ahrs_yaw_offset_ += wrapAngle(yaw - *ahrs_static_yaw_);
+    ahrs_static_yaw_ = is_static ? std::optional<double>(yaw) : std::nullopt;
+  }
+  gyro_sum_.setZero();
+  gyro_count_ = 0;
+
+  EstimatorOutput out;
+  out.state = currentState();
+  out.state.is_static = is_static;
+  out.state.has_radar_velocity = ego.ok();
+  out.state.radar_velocity_b = ego.v_b;
+  out.state.radar_velocity_cov = ego.cov;
+  out.inliers_b = std::move(ego.inliers_b);
+  outputs_.push_back(std::move(out));
+}
+
+void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
+  if (!last_imu_) return;
+  const Timestamp t = last_imu_->t;
+  const auto level = [&](const Eigen::Quaterniond& q) {
+    // The odometry frame starts at yaw 0.
+    return Eigen::Quaterniond(Eigen::AngleAxisd(-yawOf(q), Eigen::Vector3d::UnitZ()) * q).normalized();
+  };
+  if (standstill_.staticDuration(t) >= options_.standstill.init_static_s) {
+    std::ostringstream how;
+    how << "initialised at t=" << formatTime(t) << " on a standstill detected in the data (IMU quiet "
+        << standstill_.windowSamples() << " samples, radar not moving); gyro bias from its mean";
+    const Eigen::Quaterniond q = last_imu_->has_orientation ? level(last_imu_->q_wb)
+                                                            : attitudeFromGravity(standstill_.meanAccel());
+    initializeAt(t, q, Eigen::Vector3d::Zero(), standstill_.meanGyro(), options_.stage1.init_gyro_bias_sigma,
+                 how.str());
+    return;
+  }
+  if (radar && radar->status == EgoVelocityResult::Status::kOk &&
+      radar->v_b.norm() > options_.standstill.moving_speed) {
+    std::ostringstream how;
+    how << "initialised at t=" << formatTime(t) << " while moving (no standstill before the first radar velocity); "
+        << "gyro bias starts at zero";
+    const Eigen::Quaterniond q = last_imu_->has_orientation ? level(last_imu_->q_wb)
+                                                            : attitudeFromGravity(standstill_.meanAccel());
+    initializeAt(t, q, radar->v_b, Eigen::Vector3d::Zero(), options_.dynamic_init_gyro_bias_sigma, how.str());
+  }
+}
+
+void MrioEkf::initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Eigen::Vector3d& v_b,
+                           const Eigen::Vector3d& b_g, double gyro_bias_sigma, const std::string& how) {
+  stage1_.initialize(q_wb, q_wb * v_b, b_g, gyro_bias_sigma);
+  const double sv = options_.stage1.init_velocity_sigma;
+  stage2_3d_.initialize(Eigen::Vector3d::Zero(), v_b, sv);
+  stage2_2d_.initialize(0.0, 0.0, v_b.x(), yawOf(q_wb), sv);
+  if (last_imu_ && last_imu_->has_orientation) ahrs_yaw_offset_ = yawOf(last_imu_->q_wb) - yawOf(q_wb);
+  t_filter_ = t;
+  notes_.push_back(how);
+  stats_.count("init/time_ns", t);
+}
+
+double MrioEkf::headingMeasurement() const {
+  if (options_.heading_source == "ahrs" && last_imu_ && last_imu_->has_orientation)
+    return wrapAngle(yawOf(last_imu_->q_wb) - ahrs_yaw_offset_);
+  return yawOf(stage1_.q_wb());
+}
+
+Eigen::Quaterniond MrioEkf::outputAttitude() const {
+  if (mode_3d_) return stage1_.q_wb();
+  const Eigen::Matrix3d R = stage1_.q_wb().toRotationMatrix();
+  return Eigen::Quaterniond(rotationFromRpy(rollOf(R), pitchOf(R), stage2_2d_.yaw())).normalized();
+}
+
+NavState MrioEkf::currentState() const {
+  NavState s;
+  s.t = t_filter_;
+  s.q_wb = outputAttitude();
+  if (mode_3d_) {
+    s.p_wb = stage2_3d_.p_w();
+    s.v_b = stage2_3d_.v_b();
+  } else {
+    s.p_wb = Eigen::Vector3d(stage2_2d_.state()(0), stage2_2d_.state()(1), z_2d_);
+    s.v_b = Eigen::Vector3d(stage2_2d_.speed(), 0.0, 0.0);
+  }
+  s.v_w = s.q_wb * s.v_b;
+  s.gyro_bias = stage1_.gyroBias();
+  s.accel_bias = stage1_.accelBias();
+  s.accel_bias_var = stage1_.accelBiasVariance();
+  if (last_imu_) {
+    s.omega_b = last_imu_->gyro_b - s.gyro_bias;
+    s.accel_corrected_b = stage1_.correctedAccel(last_imu_->accel_b);
+  }
+  return s;
+}
+
+}  // namespace mrio

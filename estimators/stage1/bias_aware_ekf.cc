@@ -1,0 +1,131 @@
+#include "mrio/estimators/stage1/bias_aware_ekf.h"
+
+#include "mrio/core/conventions.h"
+#include "mrio/core/so3.h"
+
+namespace mrio {
+
+void visitOptions(OptionsVisitor& v, Stage1Options& o) {
+  v.field("accel_noise", o.accel_noise);
+  v.field("gyro_noise", o.gyro_noise);
+  v.field("accel_bias_walk", o.accel_bias_walk);
+  v.field("gyro_bias_walk", o.gyro_bias_walk);
+  v.field("init_accel_bias_sigma", o.init_accel_bias_sigma);
+  v.field("init_gyro_bias_sigma", o.init_gyro_bias_sigma);
+  v.field("init_tilt_sigma", o.init_tilt_sigma);
+  v.field("init_yaw_sigma", o.init_yaw_sigma);
+  v.field("init_velocity_sigma", o.init_velocity_sigma);
+  v.field("zero_velocity_sigma", o.zero_velocity_sigma);
+  v.field("zero_rate_sigma", o.zero_rate_sigma);
+  v.field("velocity_gate_chi2", o.velocity_gate_chi2);
+}
+
+std::string Stage1Options::validate() const {
+  const double positives[] = {accel_noise,         gyro_noise,          accel_bias_walk,      gyro_bias_walk,
+                              init_accel_bias_sigma, init_gyro_bias_sigma, init_tilt_sigma,    init_yaw_sigma,
+                              init_velocity_sigma, zero_velocity_sigma, zero_rate_sigma};
+  for (double x : positives)
+    if (!(x > 0.0)) return "stage1: every noise and sigma must be > 0";
+  return "";
+}
+
+BiasAwareEkf::BiasAwareEkf(const Stage1Options& options) : options_(options) {}
+
+void BiasAwareEkf::initialize(const Eigen::Quaterniond& q_wb, const Vec3& v_w, const Vec3& b_g,
+                              double gyro_bias_sigma) {
+  q_wb_ = q_wb.normalized();
+  v_w_ = v_w;
+  b_g_ = b_g;
+  b_a_.setZero();
+  P_.setZero();
+  const double ts = options_.init_tilt_sigma, ys = options_.init_yaw_sigma;
+  // Tilt uncertainty is about world x/y, yaw about world z; map into the body perturbation.
+  const Mat3 R = q_wb_.toRotationMatrix();
+  const Mat3 P_theta_w = Eigen::Vector3d(ts * ts, ts * ts, ys * ys).asDiagonal();
+  P_.block<3, 3>(kTheta, kTheta) = R.transpose() * P_theta_w * R;
+  P_.block<3, 3>(kVel, kVel) = Mat3::Identity() * options_.init_velocity_sigma * options_.init_velocity_sigma;
+  P_.block<3, 3>(kBa, kBa) = Mat3::Identity() * options_.init_accel_bias_sigma * options_.init_accel_bias_sigma;
+  P_.block<3, 3>(kBg, kBg) = Mat3::Identity() * gyro_bias_sigma * gyro_bias_sigma;
+  initialized_ = true;
+}
+
+BiasAwareEkf::Vec3 BiasAwareEkf::correctedAccel(const Vec3& accel_b) const {
+  return accel_b - b_a_ + q_wb_.conjugate() * gravityWorld();
+}
+
+void BiasAwareEkf::propagate(const Vec3& accel_b, const Vec3& gyro_b, double dt) {
+  if (!initialized_ || !(dt > 0.0)) return;
+  const Vec3 a = accel_b - b_a_;
+  const Vec3 w = gyro_b - b_g_;
+  const Mat3 R = q_wb_.toRotationMatrix();
+
+  // Error-state transition (first order) and discrete process noise.
+  Mat12 F = Mat12::Identity();
+  F.block<3, 3>(kTheta, kTheta) = expSO3(-w * dt);
+  F.block<3, 3>(kTheta, kBg) = -Mat3::Identity() * dt;
+  F.block<3, 3>(kVel, kTheta) = -R * skew(a) * dt;
+  F.block<3, 3>(kVel, kBa) = -R * dt;
+  Mat12 Q = Mat12::Zero();
+  Q.block<3, 3>(kTheta, kTheta).diagonal().setConstant(options_.gyro_noise * options_.gyro_noise * dt);
+  Q.block<3, 3>(kVel, kVel).diagonal().setConstant(options_.accel_noise * options_.accel_noise * dt);
+  Q.block<3, 3>(kBa, kBa).diagonal().setConstant(options_.accel_bias_walk * options_.accel_bias_walk * dt);
+  Q.block<3, 3>(kBg, kBg).diagonal().setConstant(options_.gyro_bias_walk * options_.gyro_bias_walk * dt);
+  P_ = F * P_ * F.transpose() + Q;
+
+  // Nominal state (midpoint attitude for the velocity integration).
+  const Eigen::Quaterniond q_mid = q_wb_ * expQuat(0.5 * w * dt);
+  v_w_ += (q_mid * a + gravityWorld()) * dt;
+  q_wb_ = (q_wb_ * expQuat(w * dt)).normalized();
+}
+
+template <int M>
+void BiasAwareEkf::update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,
+                          const Eigen::Matrix<double, M, M>& R) {
+  const Eigen::Matrix<double, M, M> S = H * P_ * H.transpose() + R;
+  const Eigen::Matrix<double, 12, M> K = P_ * H.transpose() * S.inverse();
+  const Eigen::Matrix<double, 12, 1> dx = K * innovation;
+  const Mat12 I_KH = Mat12::Identity() - K * H;
+  P_ = I_KH * P_ * I_KH.transpose() + K * R * K.transpose();  // Joseph form
+  P_ = 0.5 * (P_ + P_.transpose());
+  q_wb_ = (q_wb_ * expQuat(dx.template segment<3>(kTheta))).normalized();
+  v_w_ += dx.template segment<3>(kVel);
+  b_a_ += dx.template segment<3>(kBa);
+  b_g_ += dx.template segment<3>(kBg);
+}
+
+bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement,
+                                      double* nis) {
+  if (!initialized_) return false;
+  const Mat3 R_wb = q_wb_.toRotationMatrix();
+  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
+  H.block<3, 3>(0, kTheta) = skew(R_wb.transpose() * v_w_);
+  H.block<3, 3>(0, kVel) = R_wb.transpose();
+  const Vec3 innovation = z_b - v_b_predicted_at_measurement;
+  const Mat3 S = H * P_ * H.transpose() + R;
+  const double chi2 = innovation.dot(S.ldlt().solve(innovation));
+  if (nis) *nis = chi2;
+  if (options_.velocity_gate_chi2 > 0.0 && chi2 > options_.velocity_gate_chi2) return false;
+  update<3>(innovation, H, R);
+  return true;
+}
+
+void BiasAwareEkf::updateZeroVelocity() {
+  if (!initialized_) return;
+  const Vec3 v_b_now = v_b();
+  const Mat3 R_wb = q_wb_.toRotationMatrix();
+  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
+  H.block<3, 3>(0, kTheta) = skew(v_b_now);
+  H.block<3, 3>(0, kVel) = R_wb.transpose();
+  const double s2 = options_.zero_velocity_sigma * options_.zero_velocity_sigma;
+  update<3>(-v_b_now, H, Mat3::Identity() * s2);
+}
+
+void BiasAwareEkf::updateZeroRate(const Vec3& mean_gyro_b, int n_samples) {
+  if (!initialized_ || n_samples <= 0) return;
+  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
+  H.block<3, 3>(0, kBg).setIdentity();
+  const double s2 = options_.zero_rate_sigma * options_.zero_rate_sigma / n_samples;
+  update<3>(mean_gyro_b - b_g_, H, Mat3::Identity() * s2);
+}
+
+}  // namespace mrio

@@ -1,0 +1,12 @@
+# The run pipeline shared by the subcommands (config, rig resolution, outputs, summary).
+mrio_add_library(mrio_pipeline INCLUDE pipeline/include SOURCES pipeline/src/*.cc)
+target_link_libraries(mrio_pipeline PUBLIC mrio_factory mrio_mapping mrio_drivers mrio_config fmt::fmt Threads::Threads)
+install(DIRECTORY pipeline/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
+# One file per subcommand.
+file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+add_executable(mrio ${tool_srcs})
+target_compile_options(mrio PRIVATE ${MRIO_WARNINGS})
+target_link_libraries(mrio PRIVATE mrio_pipeline CLI11::CLI11 fmt::fmt)
+install(TARGETS mrio RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(PROGRAMS plot_run.py DESTINATION ${CMAKE_INSTALL_DATADIR}/mrio/tools OPTIONAL)

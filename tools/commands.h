@@ -1,0 +1,8 @@
+#pragma once
+// Each subcommand lives in its own file and registers itself on the `mrio` app.
+#include <CLI/CLI.hpp>
+
+namespace mrio {
+void registerRunCommand(CLI::App& app);
+void registerEvalCommand(CLI::App& app);
+}  // namespace mrio

@@ -1,0 +1,53 @@
+#pragma once
+// The configuration of one run: bag input, rig, estimator options, map. Loaded strictly from
+// YAML (unknown, mistyped or missing keys are errors naming file and key); every field left
+// out is discovered from the bag (topics, /tf_static extrinsics) or keeps its default.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mrio/core/rig.h"
+#include "mrio/drivers/bag_reader.h"
+#include "mrio/estimators/factory/factory.h"
+#include "mrio/estimators/mapping/radar_map.h"
+
+namespace mrio {
+
+struct RadarSetup {
+  RadarTopicConfig input;
+  std::string name;
+  std::string frame_id;          ///< empty: the cloud's frame_id
+  std::optional<Pose3> T_br;     ///< empty: from /tf_static
+  std::optional<RadarFilter> filter;  ///< empty: RunConfig::radar_filter
+  double time_offset_s = 0.0;
+};
+
+struct RunConfig {
+  std::string source = "(built-in defaults)";  ///< file the config came from
+  BagInputConfig input;        ///< radars filled from `radars` below
+  std::string body_frame = "base_link";
+  std::string imu_frame;       ///< empty: the Imu messages' frame_id
+  std::optional<Pose3> T_bi;   ///< empty: /tf_static, identity when the IMU frame is the body
+  std::vector<RadarSetup> radars;  ///< empty: discovered
+  RadarFilter radar_filter;    ///< default filter of radars without their own
+  std::string estimator = "mrio-ekf";
+  EstimatorSettings estimators;
+  MapOptions map;
+};
+
+/// Throws ConfigError naming the file and key.
+RunConfig loadRunConfig(const std::string& path);
+RunConfig loadRunConfigFromString(const std::string& yaml, const std::string& name);
+
+/// Resolves topics against the bag and builds the rig. Throws naming the file, topic or frame.
+struct ResolvedRun {
+  BagInputConfig input;
+  Rig rig;
+  std::vector<std::string> notes;  ///< what was discovered
+};
+ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory);
+
+/// The effective configuration as JSON (echoed into every run summary).
+std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& resolved);
+
+}  // namespace mrio

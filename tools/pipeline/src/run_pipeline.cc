@@ -1,0 +1,226 @@
+#include "mrio/pipeline/run_pipeline.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "mrio/core/trajectory.h"
+#include "mrio/drivers/bag_reader.h"
+
+namespace mrio {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// Output files, flushed as the run goes so a failure loses nothing already computed.
+class RunWriter {
+ public:
+  explicit RunWriter(const std::string& dir) : dir_(dir) {
+    std::filesystem::create_directories(dir);
+    open(traj_, "trajectory.tum", "# t x y z qx qy qz qw (body pose in the odometry frame)\n");
+    open(vel_, "velocity.csv",
+         "t,vx_b,vy_b,vz_b,vx_w,vy_w,vz_w,radar_ok,radar_vx_b,radar_vy_b,radar_vz_b,radar_sx,radar_sy,radar_sz,"
+         "static\n");
+    open(bias_, "bias.csv", "t,bax,bay,baz,sigma_bax,sigma_bay,sigma_baz,bgx,bgy,bgz\n");
+  }
+  ~RunWriter() {
+    for (FILE* f : {traj_, vel_, bias_, gt_})
+      if (f) std::fclose(f);
+  }
+  void write(const EstimatorOutput& o) {
+    const NavState& s = o.state;
+    StampedPose p{s.t, {s.q_wb, s.p_wb}};
+    std::fprintf(traj_, "%s\n", tumLine(p).c_str());
+    const Eigen::Vector3d rs = s.radar_velocity_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+    std::fprintf(vel_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d\n",
+                 formatTime(s.t).c_str(), s.v_b.x(), s.v_b.y(), s.v_b.z(), s.v_w.x(), s.v_w.y(), s.v_w.z(),
+                 s.has_radar_velocity ? 1 : 0, s.radar_velocity_b.x(), s.radar_velocity_b.y(), s.radar_velocity_b.z(),
+                 rs.x(), rs.y(), rs.z(), s.is_static ? 1 : 0);
+    const Eigen::Vector3d sb = s.accel_bias_var.cwiseMax(0.0).cwiseSqrt();
+    std::fprintf(bias_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.8f,%.8f,%.8f\n", formatTime(s.t).c_str(),
+                 s.accel_bias.x(), s.accel_bias.y(), s.accel_bias.z(), sb.x(), sb.y(), sb.z(), s.gyro_bias.x(),
+                 s.gyro_bias.y(), s.gyro_bias.z());
+    ++rows_;
+  }
+  void writeGroundTruth(const StampedPose& p) {
+    if (!gt_) open(gt_, "groundtruth.tum", "# t x y z qx qy qz qw (ground truth from the bag)\n");
+    std::fprintf(gt_, "%s\n", tumLine(p).c_str());
+  }
+  void flush() {
+    for (FILE* f : {traj_, vel_, bias_, gt_})
+      if (f) std::fflush(f);
+  }
+  std::string path(const std::string& name) const { return (std::filesystem::path(dir_) / name).string(); }
+  std::int64_t rows() const { return rows_; }
+  bool hasGroundTruth() const { return gt_ != nullptr; }
+
+ private:
+  void open(FILE*& f, const std::string& name, const char* header) {
+    f = std::fopen(path(name).c_str(), "w");
+    if (!f) throw std::runtime_error(path(name) + ": cannot open for writing");
+    std::fputs(header, f);
+  }
+  std::string dir_;
+  FILE* traj_ = nullptr;
+  FILE* vel_ = nullptr;
+  FILE* bias_ = nullptr;
+  FILE* gt_ = nullptr;
+  std::int64_t rows_ = 0;
+};
+
+class Progress {
+ public:
+  explicit Progress(bool enabled) : enabled_(enabled && isatty(STDERR_FILENO)) {}
+  void update(double fraction) {
+    if (!enabled_) return;
+    const int pct = static_cast<int>(100.0 * std::clamp(fraction, 0.0, 1.0));
+    if (pct == last_) return;
+    last_ = pct;
+    const int bar = pct / 4;
+    std::fprintf(stderr, "\r[%.*s%*s] %3d%%", bar, "=========================", 25 - bar, "", pct);
+    if (pct == 100) std::fputc('\n', stderr);
+  }
+
+ private:
+  bool enabled_;
+  int last_ = -1;
+};
+
+std::string statsJson(const RunStats& stats) {
+  std::string counters, timings;
+  for (const auto& [k, v] : stats.counters()) counters += fmt::format("{}{}: {}", counters.empty() ? "" : ", ", jsonEscape(k), v);
+  for (const auto& [k, v] : stats.timings())
+    timings += fmt::format("{}{}: {{\"total_s\": {}, \"calls\": {}, \"mean_us\": {}, \"max_us\": {}}}",
+                           timings.empty() ? "" : ", ", jsonEscape(k), jsonNumber(v.total_s), v.calls,
+                           jsonNumber(v.meanUs()), jsonNumber(1e6 * v.max_s));
+  return fmt::format("{{\"counters\": {{{}}}, \"timings\": {{{}}}}}", counters, timings);
+}
+
+std::string stringList(const std::vector<std::string>& items) {
+  std::string s;
+  for (const auto& i : items) s += (s.empty() ? "" : ", ") + jsonEscape(i);
+  return "[" + s + "]";
+}
+
+}  // namespace
+
+RunResult runBag(const RunRequest& req) {
+  RunResult result;
+  std::unique_ptr<RunWriter> writer;
+  std::unique_ptr<Estimator> estimator;
+  std::unique_ptr<BagReader> reader;
+  std::string config_json = "null";
+  std::vector<std::string> notes;
+  RunStats loop_stats;
+  std::unique_ptr<RadarMap> map;
+  std::size_t map_points = 0;
+  try {
+    writer = std::make_unique<RunWriter>(req.out_dir);
+    const BagInventory inventory = inspectBag(req.bag);
+    const ResolvedRun resolved = resolveRun(req.config, inventory);
+    notes = resolved.notes;
+    config_json = effectiveConfigJson(req.config, resolved);
+    estimator = createEstimator(req.config.estimator, req.config.estimators, resolved.rig);
+    map = std::make_unique<RadarMap>(req.config.map);
+    reader = std::make_unique<BagReader>(req.bag, resolved.input);
+    result.trajectory_path = writer->path("trajectory.tum");
+
+    // Time span for progress: the sensor topics' message counts give a cheap fraction.
+    std::int64_t total_msgs = 0;
+    for (const auto& t : inventory.topics)
+      if (t.topic == resolved.input.imu_topic) total_msgs += t.message_count;
+    Progress progress(req.progress);
+
+    const auto drain = [&]() {
+      for (EstimatorOutput& o : estimator->takeOutputs()) {
+        writer->write(o);
+        map->add({o.state.q_wb, o.state.p_wb}, o.inliers_b);
+      }
+    };
+    const auto t_loop = Clock::now();
+    double t_est = 0.0;
+    Timestamp t_first = 0, t_last = 0;
+    bool any = false;
+    std::int64_t imu_count = 0;
+    BagMessage msg;
+    while (reader->next(&msg)) {
+      if (auto* gt = std::get_if<GroundTruthPose>(&msg)) {
+        writer->writeGroundTruth(gt->pose);
+        continue;
+      }
+      const auto t0 = Clock::now();
+      Timestamp t = 0;
+      if (auto* imu = std::get_if<ImuSample>(&msg)) {
+        t = imu->t;
+        estimator->addImu(*imu);
+        ++imu_count;
+      } else if (auto* scan = std::get_if<RadarScan>(&msg)) {
+        scan->t += resolved.rig.radars[static_cast<std::size_t>(scan->radar_id)].time_offset;
+        t = scan->t;
+        estimator->addRadarScan(*scan);
+        ++result.scans;
+      }
+      t_est += since(t0);
+      if (!any) t_first = t;
+      any = true;
+      t_last = std::max(t_last, t);
+      drain();
+      if (total_msgs > 0 && (imu_count & 255) == 0) progress.update(static_cast<double>(imu_count) / total_msgs);
+    }
+    const auto t0 = Clock::now();
+    estimator->finish();
+    t_est += since(t0);
+    drain();
+    progress.update(1.0);
+    result.loop_s = since(t_loop);
+    result.estimator_s = t_est;
+    result.data_duration_s = any ? toSeconds(t_last - t_first) : 0.0;
+    writer->flush();
+    if (req.config.map.enabled) map_points = map->writePcd(writer->path("map.pcd"));
+    result.ok = true;
+  } catch (const std::exception& e) {
+    result.error = e.what();
+    if (estimator) {
+      try {
+        estimator->finish();
+        for (EstimatorOutput& o : estimator->takeOutputs()) writer->write(o);
+      } catch (const std::exception&) {
+        // keep the first error; outputs so far are already flushed below
+      }
+    }
+  }
+  if (writer) {
+    writer->flush();
+    result.states = writer->rows();
+    if (writer->hasGroundTruth()) result.ground_truth_path = writer->path("groundtruth.tum");
+    result.summary_path = writer->path("summary.json");
+    std::ofstream sum(result.summary_path);
+    const RunStats empty;
+    const std::string reader_stats = statsJson(reader ? reader->stats() : empty);
+    const std::string est_stats = statsJson(estimator ? estimator->stats() : empty);
+    std::vector<std::string> est_notes = estimator ? estimator->notes() : std::vector<std::string>{};
+    const double per_scan_us = result.scans ? 1e6 * result.estimator_s / static_cast<double>(result.scans) : 0.0;
+    sum << fmt::format(
+        "{{\n  \"ok\": {},\n  \"error\": {},\n  \"bag\": {},\n  \"estimator\": {},\n  \"discovered\": {},\n"
+        "  \"estimator_notes\": {},\n  \"data_duration_s\": {},\n  \"loop_s\": {},\n  \"estimator_s\": {},\n"
+        "  \"real_time_factor_loop\": {},\n  \"real_time_factor_estimator\": {},\n  \"estimator_us_per_scan\": {},\n"
+        "  \"states\": {},\n  \"radar_scans\": {},\n  \"map_points_raw\": {},\n  \"map_points_written\": {},\n"
+        "  \"reader\": {},\n  \"estimator_stats\": {},\n  \"config\": {}\n}}\n",
+        result.ok ? "true" : "false", result.ok ? "null" : jsonEscape(result.error), jsonEscape(req.bag),
+        jsonEscape(req.config.estimator), stringList(notes), stringList(est_notes), jsonNumber(result.data_duration_s),
+        jsonNumber(result.loop_s), jsonNumber(result.estimator_s), jsonNumber(result.realTimeFactor()),
+        jsonNumber(result.estimatorRealTimeFactor()), jsonNumber(per_scan_us), result.states, result.scans,
+        map ? map->rawSize() : 0, map_points, reader_stats, est_stats, config_json);
+  }
+  return result;
+}
+
+}  // namespace mrio
