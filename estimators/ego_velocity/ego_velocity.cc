@@ -67,6 +67,7 @@ std::string EgoVelocityOptions::validate() const {
   if (!(max_condition > 1.0)) return "ego_velocity.max_condition must be > 1";
   if (!(doppler_sigma > 0.0)) return "ego_velocity.doppler_sigma must be > 0";
   if (!(direction_sigma > 0.0)) return "ego_velocity.direction_sigma must be > 0";
+  if (velocity_sigma_offset < 0.0) return "ego_velocity.velocity_sigma_offset must be >= 0";
   if (!(outlier_sigmas > 0.0)) return "ego_velocity.outlier_sigmas must be > 0";
   if (outlier_min_abs < 0.0) return "ego_velocity.outlier_min_abs must be >= 0";
   if (outlier_iterations < 0) return "ego_velocity.outlier_iterations must be >= 0";
@@ -281,7 +282,8 @@ EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, Run
   const int m = static_cast<int>(idx.size());
   const double sigma2 = std::max(m > 3 ? rss / (m - 3) : 0.0, options_.doppler_sigma * options_.doppler_sigma);
   res.v_b = v;
-  res.cov = sigma2 * HtH.inverse();
+  res.cov = sigma2 * HtH.inverse() +
+            Eigen::Matrix3d::Identity() * options_.velocity_sigma_offset * options_.velocity_sigma_offset;
   res.n_inliers = m;
   res.residual_rms = std::sqrt(rss / m);
   res.status = looks_static && v.norm() < options_.zero_doppler_abs ? EgoVelocityResult::Status::kStatic

@@ -16,6 +16,7 @@ void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
   v.field("max_condition", o.max_condition);
   v.field("doppler_sigma", o.doppler_sigma);
   v.field("direction_sigma", o.direction_sigma);
+  v.field("velocity_sigma_offset", o.velocity_sigma_offset);
   v.field("outlier_sigmas", o.outlier_sigmas);
   v.field("outlier_min_abs", o.outlier_min_abs);
   v.field("outlier_iterations", o.outlier_iterations);

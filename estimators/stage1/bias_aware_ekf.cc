@@ -18,6 +18,7 @@ void visitOptions(OptionsVisitor& v, Stage1Options& o) {
   v.field("zero_velocity_sigma", o.zero_velocity_sigma);
   v.field("zero_rate_sigma", o.zero_rate_sigma);
   v.field("velocity_gate_chi2", o.velocity_gate_chi2);
+  v.field("max_gated_in_row", o.max_gated_in_row);
 }
 
 std::string Stage1Options::validate() const {
@@ -104,7 +105,11 @@ bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3
   const Mat3 S = H * P_ * H.transpose() + R;
   const double chi2 = innovation.dot(S.ldlt().solve(innovation));
   if (nis) *nis = chi2;
-  if (options_.velocity_gate_chi2 > 0.0 && chi2 > options_.velocity_gate_chi2) return false;
+  // A run of rejections means the filter, not the radar, is off: take the next measurement.
+  if (options_.velocity_gate_chi2 > 0.0 && chi2 > options_.velocity_gate_chi2 &&
+      ++gated_in_row_ <= options_.max_gated_in_row)
+    return false;
+  gated_in_row_ = 0;
   update<3>(innovation, H, R);
   return true;
 }

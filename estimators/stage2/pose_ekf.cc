@@ -14,6 +14,7 @@ void visitOptions(OptionsVisitor& v, Stage2Options& o) {
   v.field("yaw_update_sigma", o.yaw_update_sigma);
   v.field("zero_velocity_sigma", o.zero_velocity_sigma);
   v.field("velocity_gate_chi2", o.velocity_gate_chi2);
+  v.field("max_gated_in_row", o.max_gated_in_row);
 }
 
 std::string Stage2Options::validate() const {
@@ -63,13 +64,24 @@ void PoseEkf2d::update(const Eigen::Matrix<double, 1, 4>& H, double innovation, 
 }
 
 bool PoseEkf2d::updateSpeed(double z, double variance) {
-  const Eigen::Matrix<double, 1, 4> H(0.0, 0.0, 1.0, 0.0);
   const double innovation = z - x_(2);
   const double S = P_(2, 2) + variance;
-  // 1-dof gate at p = 0.001 when the 3-dof gate is enabled.
-  if (options_.velocity_gate_chi2 > 0.0 && innovation * innovation / S > 10.83) return false;
-  update(H, innovation, variance);
+  // 1-dof gate at p = 0.001 when the 3-dof gate is enabled; a run of rejections means the
+  // filter, not the radar, is off, so the next measurement is taken.
+  if (options_.velocity_gate_chi2 > 0.0 && innovation * innovation / S > 10.83 &&
+      ++gated_in_row_ <= options_.max_gated_in_row)
+    return false;
+  gated_in_row_ = 0;
+  applySpeed(innovation, variance);
   return true;
+}
+
+void PoseEkf2d::applySpeed(double innovation, double variance) {
+  update(Eigen::Matrix<double, 1, 4>(0.0, 0.0, 1.0, 0.0), innovation, variance);
+}
+
+void PoseEkf2d::updateZeroVelocity() {
+  applySpeed(-x_(2), options_.zero_velocity_sigma * options_.zero_velocity_sigma);
 }
 
 void PoseEkf2d::updateYaw(double yaw, double variance) {
@@ -103,8 +115,10 @@ void PoseEkf3d::propagate(const Vec3& accel_b, const Vec3& omega_b, const Mat3& 
 bool PoseEkf3d::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement) {
   const Vec3 innovation = z_b - v_b_predicted_at_measurement;
   const Mat3 S = P_.block<3, 3>(3, 3) + R;
-  if (options_.velocity_gate_chi2 > 0.0 && innovation.dot(S.ldlt().solve(innovation)) > options_.velocity_gate_chi2)
+  if (options_.velocity_gate_chi2 > 0.0 && innovation.dot(S.ldlt().solve(innovation)) > options_.velocity_gate_chi2 &&
+      ++gated_in_row_ <= options_.max_gated_in_row)
     return false;
+  gated_in_row_ = 0;
   applyVelocity(innovation, R);
   return true;
 }

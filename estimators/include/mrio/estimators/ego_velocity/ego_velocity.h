@@ -27,6 +27,9 @@ struct EgoVelocityOptions {
   int min_points = 5;             ///< fewer inliers: no solution
   double max_condition = 50.0;    ///< sqrt of eigenvalue ratio of H^T H; above: degenerate
   double doppler_sigma = 0.05;    ///< [m/s] floor of the per-point noise (quantisation ~0.125/sqrt(12))
+  /// [m/s] added in quadrature to each axis of the solution covariance: per-scan errors the
+  /// residuals cannot show (quantisation shared by all points, scan-internal motion, timing).
+  double velocity_sigma_offset = 0.04;
   double direction_sigma = 0.06;  ///< [rad] angle noise of the directions (TLS weighting)
   double outlier_sigmas = 3.0;    ///< reject |residual| > k * robust sigma, then re-solve
   double outlier_min_abs = 0.15;  ///< [m/s] never reject residuals below this

@@ -29,6 +29,7 @@ struct Stage1Options {
   double zero_velocity_sigma = 0.01;   ///< [m/s] standstill pseudo-measurement
   double zero_rate_sigma = 0.002;      ///< [rad/s] standstill gyro pseudo-measurement (per sample)
   double velocity_gate_chi2 = 16.27;   ///< chi-square 3 dof, p = 0.001; <= 0 disables
+  int max_gated_in_row = 5;            ///< after this many rejections in a row the next one is taken
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, Stage1Options& o);
@@ -75,6 +76,7 @@ class BiasAwareEkf {
 
   Stage1Options options_;
   bool initialized_ = false;
+  int gated_in_row_ = 0;
   Eigen::Quaterniond q_wb_ = Eigen::Quaterniond::Identity();
   Vec3 v_w_ = Vec3::Zero();
   Vec3 b_a_ = Vec3::Zero();

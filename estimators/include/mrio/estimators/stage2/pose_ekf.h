@@ -18,6 +18,7 @@ struct Stage2Options {
   double yaw_update_sigma = 0.01;    ///< [rad] IMU yaw measurement (2d)
   double zero_velocity_sigma = 0.01;  ///< [m/s]
   double velocity_gate_chi2 = 16.27;  ///< chi-square gate (3 dof in 3d, 1 dof uses 10.83); <= 0 off
+  int max_gated_in_row = 5;           ///< after this many rejections in a row the next one is taken
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, Stage2Options& o);
@@ -32,7 +33,7 @@ class PoseEkf2d {
   void propagate(double accel_forward, double yaw_rate, double horizontal, double dt);
   bool updateSpeed(double z, double variance);
   void updateYaw(double yaw, double variance);
-  void updateZeroVelocity() { updateSpeed(0.0, options_.zero_velocity_sigma * options_.zero_velocity_sigma); }
+  void updateZeroVelocity();  ///< never gated
   const Vec4& state() const { return x_; }
   const Mat4& covariance() const { return P_; }
   double speed() const { return x_(2); }
@@ -40,7 +41,9 @@ class PoseEkf2d {
 
  private:
   void update(const Eigen::Matrix<double, 1, 4>& H, double innovation, double variance);
+  void applySpeed(double innovation, double variance);
   Stage2Options options_;
+  int gated_in_row_ = 0;
   Vec4 x_ = Vec4::Zero();
   Mat4 P_ = Mat4::Identity();
 };
@@ -65,6 +68,7 @@ class PoseEkf3d {
  private:
   void applyVelocity(const Vec3& innovation, const Mat3& R);
   Stage2Options options_;
+  int gated_in_row_ = 0;
   Vec6 x_ = Vec6::Zero();
   Mat6 P_ = Mat6::Identity();
 };
