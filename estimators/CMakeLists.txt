@@ -1,6 +1,6 @@
 # Ego-velocity, the two EKF stages and the estimator interface: Eigen only.
 mrio_add_library(mrio_estimators INCLUDE include SOURCES
-  common/*.cc ego_velocity/*.cc stage1/*.cc stage2/*.cc mrio_ekf/*.cc)
+  common/*.cc ego_velocity/*.cc stage1/*.cc stage2/*.cc mrio_ekf/*.cc dead_reckoning/*.cc)
 target_link_libraries(mrio_estimators PUBLIC mrio_core)
 
 # Radar map: PCL only here, where clouds are filtered and written.

@@ -5,4 +5,5 @@
 namespace mrio {
 void registerRunCommand(CLI::App& app);
 void registerEvalCommand(CLI::App& app);
+void registerBenchCommand(CLI::App& app);
 }  // namespace mrio

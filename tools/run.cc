@@ -15,14 +15,17 @@ void registerRunCommand(CLI::App& app) {
     bool quiet = false;
   };
   auto args = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("run", "Run one estimator on a ROS 1 bag; writes trajectory, velocity, bias, "
-                                            "map and summary.json");
+  CLI::App* cmd = app.add_subcommand("run",
+                                     "Run one estimator on a ROS 1 bag; writes trajectory, velocity, bias, "
+                                     "map and summary.json");
   cmd->add_option("bag", args->bag, "ROS 1 bag (sensor_msgs/Imu + sensor_msgs/PointCloud2 with Doppler)")
       ->required()
       ->check(CLI::ExistingFile);
-  cmd->add_option("--config,-c", args->config, "YAML config (omit: discover topics and /tf_static extrinsics)")
+  cmd->add_option("--config,-c", args->config,
+                  "YAML config (omit: discover topics and /tf_static extrinsics)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--estimator,-e", args->estimator, "estimator: " + fmt::format("{}", fmt::join(availableEstimators(), ", ")));
+  cmd->add_option("--estimator,-e", args->estimator,
+                  "estimator: " + fmt::format("{}", fmt::join(availableEstimators(), ", ")));
   cmd->add_option("--out,-o", args->out, "output folder")->capture_default_str();
   cmd->add_flag("--quiet,-q", args->quiet, "no progress bar and no table");
   cmd->callback([args]() {
@@ -35,10 +38,11 @@ void registerRunCommand(CLI::App& app) {
     const RunResult r = runBag(req);
     if (!args->quiet || !r.ok) {
       fmt::print("{}: {} on {}\n", r.ok ? "done" : "FAILED", req.config.estimator, req.bag);
-      fmt::print("  {:.1f} s of data, {} radar scans, {} states; loop {:.4f} s ({:.0f}x real time), estimator "
-                 "{:.4f} s ({:.0f}x)\n",
-                 r.data_duration_s, r.scans, r.states, r.loop_s, r.realTimeFactor(), r.estimator_s,
-                 r.estimatorRealTimeFactor());
+      fmt::print(
+          "  {:.1f} s of data, {} radar scans, {} states; loop {:.4f} s ({:.0f}x real time), estimator "
+          "{:.4f} s ({:.0f}x)\n",
+          r.data_duration_s, r.scans, r.states, r.loop_s, r.realTimeFactor(), r.estimator_s,
+          r.estimatorRealTimeFactor());
       fmt::print("  outputs in {} (summary: {})\n", req.out_dir, r.summary_path);
     }
     if (!r.ok) {

@@ -104,13 +104,15 @@ void YamlSection::read(const std::string& key, std::string& value) {
 }
 
 template <int N>
-static void readVector(YamlSection& s, const YAML::Node& n, const std::string& key, Eigen::Matrix<double, N, 1>& v) {
+static void readVector(YamlSection& s, const YAML::Node& n, const std::string& key,
+                       Eigen::Matrix<double, N, 1>& v) {
   if (!n.IsSequence() || n.size() != static_cast<std::size_t>(N))
     s.fail(key, fmt::format("expected a list of {} numbers, got {}", N, scalarText(n)));
   for (int i = 0; i < N; ++i) {
     double x = 0.0;
     if (!readScalar(n[static_cast<std::size_t>(i)], x))
-      s.fail(key, fmt::format("element {} is not a number: {}", i, scalarText(n[static_cast<std::size_t>(i)])));
+      s.fail(key,
+             fmt::format("element {} is not a number: {}", i, scalarText(n[static_cast<std::size_t>(i)])));
     v[i] = x;
   }
 }
@@ -129,7 +131,8 @@ void YamlSection::read(const std::string& key, Eigen::Vector4d& value) {
   readVector<4>(*this, n, key, value);
 }
 
-void YamlSection::readChoice(const std::string& key, std::string& value, const std::vector<std::string>& allowed) {
+void YamlSection::readChoice(const std::string& key, std::string& value,
+                             const std::vector<std::string>& allowed) {
   std::string v = value;
   read(key, v);
   for (const auto& a : allowed) {
@@ -144,7 +147,8 @@ void YamlSection::readChoice(const std::string& key, std::string& value, const s
 YamlSection YamlSection::section(const std::string& key) {
   const YAML::Node n = (*node_)[key];
   used_.insert(key);
-  if (!n.IsDefined() || n.IsNull()) return YamlSection(keepalive_, YAML::Node(YAML::NodeType::Map), file_, path(key));
+  if (!n.IsDefined() || n.IsNull())
+    return YamlSection(keepalive_, YAML::Node(YAML::NodeType::Map), file_, path(key));
   if (!n.IsMap()) fail(key, "expected a mapping, got " + scalarText(n));
   return YamlSection(keepalive_, n, file_, path(key));
 }

@@ -58,7 +58,8 @@ bool StandstillDetector::imuQuiet() const {
 }
 
 bool StandstillDetector::radarSaysMoving(Timestamp t) const {
-  return last_verdict_ == RadarVerdict::kMoving && t - last_verdict_t_ <= fromSeconds(options_.radar_memory_s);
+  return last_verdict_ == RadarVerdict::kMoving &&
+         t - last_verdict_t_ <= fromSeconds(options_.radar_memory_s);
 }
 
 bool StandstillDetector::isStatic(Timestamp t) const {
@@ -73,6 +74,8 @@ void StandstillDetector::refresh(Timestamp t) {
   static_now_ = s;
 }
 
-double StandstillDetector::staticDuration(Timestamp t) const { return static_now_ ? toSeconds(t - static_since_) : 0.0; }
+double StandstillDetector::staticDuration(Timestamp t) const {
+  return static_now_ ? toSeconds(t - static_since_) : 0.0;
+}
 
 }  // namespace mrio

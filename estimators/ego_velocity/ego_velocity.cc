@@ -145,8 +145,8 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<const RadarScan*>& 
   return solveRows(rows, stats);
 }
 
-bool EgoVelocitySolver::fit(const std::vector<Row>& rows, const std::vector<int>& idx, bool total_least_squares,
-                            Eigen::Vector3d* v, double* condition) const {
+bool EgoVelocitySolver::fit(const std::vector<Row>& rows, const std::vector<int>& idx,
+                            bool total_least_squares, Eigen::Vector3d* v, double* condition) const {
   Eigen::Matrix3d HtH = Eigen::Matrix3d::Zero();
   Eigen::Vector3d Hty = Eigen::Vector3d::Zero();
   for (int i : idx) {
@@ -236,7 +236,9 @@ EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, Run
   for (int iter = 0; solved && iter < options_.outlier_iterations; ++iter) {
     std::vector<double> abs_res;
     abs_res.reserve(idx.size());
-    for (int i : idx) abs_res.push_back(std::abs(rows[static_cast<std::size_t>(i)].h.dot(v) - rows[static_cast<std::size_t>(i)].y));
+    for (int i : idx)
+      abs_res.push_back(
+          std::abs(rows[static_cast<std::size_t>(i)].h.dot(v) - rows[static_cast<std::size_t>(i)].y));
     std::vector<double> sorted = abs_res;
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
     const double robust_sigma = std::max(1.4826 * sorted[sorted.size() / 2], options_.doppler_sigma);
@@ -280,14 +282,15 @@ EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, Run
     res.inliers_b.push_back(r.p_b);
   }
   const int m = static_cast<int>(idx.size());
-  const double sigma2 = std::max(m > 3 ? rss / (m - 3) : 0.0, options_.doppler_sigma * options_.doppler_sigma);
+  const double sigma2 =
+      std::max(m > 3 ? rss / (m - 3) : 0.0, options_.doppler_sigma * options_.doppler_sigma);
   res.v_b = v;
   res.cov = sigma2 * HtH.inverse() +
             Eigen::Matrix3d::Identity() * options_.velocity_sigma_offset * options_.velocity_sigma_offset;
   res.n_inliers = m;
   res.residual_rms = std::sqrt(rss / m);
   res.status = looks_static && v.norm() < options_.zero_doppler_abs ? EgoVelocityResult::Status::kStatic
-                                                                     : EgoVelocityResult::Status::kOk;
+                                                                    : EgoVelocityResult::Status::kOk;
   return res;
 }
 

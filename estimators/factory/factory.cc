@@ -8,13 +8,19 @@ namespace mrio {
 
 void visitOptions(OptionsVisitor& v, EstimatorSettings& s) {
   v.section("mrio_ekf", [&](OptionsVisitor& sub) { visitOptions(sub, s.mrio_ekf); });
+  v.section("dead_reckoning", [&](OptionsVisitor& sub) { visitOptions(sub, s.dead_reckoning); });
 }
 
 namespace {
 using Maker = std::function<std::unique_ptr<Estimator>(const EstimatorSettings&, const Rig&)>;
 const std::map<std::string, Maker>& registry() {
   static const std::map<std::string, Maker> makers = {
-      {"mrio-ekf", [](const EstimatorSettings& s, const Rig& rig) { return std::make_unique<MrioEkf>(s.mrio_ekf, rig); }},
+      {"mrio-ekf",
+       [](const EstimatorSettings& s, const Rig& rig) { return std::make_unique<MrioEkf>(s.mrio_ekf, rig); }},
+      {"dead-reckoning",
+       [](const EstimatorSettings& s, const Rig& rig) {
+         return std::make_unique<RadarGyroDeadReckoning>(s.dead_reckoning, rig);
+       }},
   };
   return makers;
 }

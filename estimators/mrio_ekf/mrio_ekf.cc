@@ -44,7 +44,8 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
 }
 
 std::string MrioEkfOptions::validate() const {
-  for (const std::string& e : {ego_velocity.validate(), stage1.validate(), stage2.validate(), standstill.validate()})
+  for (const std::string& e :
+       {ego_velocity.validate(), stage1.validate(), stage2.validate(), standstill.validate()})
     if (!e.empty()) return e;
   if (!(slot_window_s >= 0.0 && slot_window_s < 0.1)) return "slot_window_s must be in [0, 0.1) s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
@@ -237,8 +238,8 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
     std::ostringstream how;
     how << "initialised at t=" << formatTime(t) << " on a standstill detected in the data (IMU quiet "
         << standstill_.windowSamples() << " samples, radar not moving); gyro bias from its mean";
-    const Eigen::Quaterniond q = last_imu_->has_orientation ? level(last_imu_->q_wb)
-                                                            : attitudeFromGravity(standstill_.meanAccel());
+    const Eigen::Quaterniond q =
+        last_imu_->has_orientation ? level(last_imu_->q_wb) : attitudeFromGravity(standstill_.meanAccel());
     initializeAt(t, q, Eigen::Vector3d::Zero(), standstill_.meanGyro(), options_.stage1.init_gyro_bias_sigma,
                  how.str());
     return;
@@ -246,10 +247,11 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
   if (radar && radar->status == EgoVelocityResult::Status::kOk &&
       radar->v_b.norm() > options_.standstill.moving_speed) {
     std::ostringstream how;
-    how << "initialised at t=" << formatTime(t) << " while moving (no standstill before the first radar velocity); "
+    how << "initialised at t=" << formatTime(t)
+        << " while moving (no standstill before the first radar velocity); "
         << "gyro bias starts at zero";
-    const Eigen::Quaterniond q = last_imu_->has_orientation ? level(last_imu_->q_wb)
-                                                            : attitudeFromGravity(standstill_.meanAccel());
+    const Eigen::Quaterniond q =
+        last_imu_->has_orientation ? level(last_imu_->q_wb) : attitudeFromGravity(standstill_.meanAccel());
     initializeAt(t, q, radar->v_b, Eigen::Vector3d::Zero(), options_.dynamic_init_gyro_bias_sigma, how.str());
   }
 }

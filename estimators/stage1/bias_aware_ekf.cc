@@ -22,9 +22,9 @@ void visitOptions(OptionsVisitor& v, Stage1Options& o) {
 }
 
 std::string Stage1Options::validate() const {
-  const double positives[] = {accel_noise,         gyro_noise,          accel_bias_walk,      gyro_bias_walk,
-                              init_accel_bias_sigma, init_gyro_bias_sigma, init_tilt_sigma,    init_yaw_sigma,
-                              init_velocity_sigma, zero_velocity_sigma, zero_rate_sigma};
+  const double positives[] = {accel_noise,           gyro_noise,           accel_bias_walk, gyro_bias_walk,
+                              init_accel_bias_sigma, init_gyro_bias_sigma, init_tilt_sigma, init_yaw_sigma,
+                              init_velocity_sigma,   zero_velocity_sigma,  zero_rate_sigma};
   for (double x : positives)
     if (!(x > 0.0)) return "stage1: every noise and sigma must be > 0";
   return "";
@@ -45,7 +45,8 @@ void BiasAwareEkf::initialize(const Eigen::Quaterniond& q_wb, const Vec3& v_w, c
   const Mat3 P_theta_w = Eigen::Vector3d(ts * ts, ts * ts, ys * ys).asDiagonal();
   P_.block<3, 3>(kTheta, kTheta) = R.transpose() * P_theta_w * R;
   P_.block<3, 3>(kVel, kVel) = Mat3::Identity() * options_.init_velocity_sigma * options_.init_velocity_sigma;
-  P_.block<3, 3>(kBa, kBa) = Mat3::Identity() * options_.init_accel_bias_sigma * options_.init_accel_bias_sigma;
+  P_.block<3, 3>(kBa, kBa) =
+      Mat3::Identity() * options_.init_accel_bias_sigma * options_.init_accel_bias_sigma;
   P_.block<3, 3>(kBg, kBg) = Mat3::Identity() * gyro_bias_sigma * gyro_bias_sigma;
   initialized_ = true;
 }
@@ -60,18 +61,28 @@ void BiasAwareEkf::propagate(const Vec3& accel_b, const Vec3& gyro_b, double dt)
   const Vec3 w = gyro_b - b_g_;
   const Mat3 R = q_wb_.toRotationMatrix();
 
-  // Error-state transition (first order) and discrete process noise.
-  Mat12 F = Mat12::Identity();
-  F.block<3, 3>(kTheta, kTheta) = expSO3(-w * dt);
-  F.block<3, 3>(kTheta, kBg) = -Mat3::Identity() * dt;
-  F.block<3, 3>(kVel, kTheta) = -R * skew(a) * dt;
-  F.block<3, 3>(kVel, kBa) = -R * dt;
-  Mat12 Q = Mat12::Zero();
-  Q.block<3, 3>(kTheta, kTheta).diagonal().setConstant(options_.gyro_noise * options_.gyro_noise * dt);
-  Q.block<3, 3>(kVel, kVel).diagonal().setConstant(options_.accel_noise * options_.accel_noise * dt);
-  Q.block<3, 3>(kBa, kBa).diagonal().setConstant(options_.accel_bias_walk * options_.accel_bias_walk * dt);
-  Q.block<3, 3>(kBg, kBg).diagonal().setConstant(options_.gyro_bias_walk * options_.gyro_bias_walk * dt);
-  P_ = F * P_ * F.transpose() + Q;
+  // Error-state transition F = I + blocks (first order), applied block-wise: P <- F P F^T + Q.
+  // F's non-trivial blocks: Ftt = Exp(-w dt), Ftg = -I dt, Fvt = -R [a]x dt, Fva = -R dt.
+  const Mat3 Ftt = expSO3(-w * dt);
+  const Mat3 Fvt = -R * skew(a) * dt;
+  const Mat3 Fva = -R * dt;
+  // FP = F * P (row blocks).
+  Eigen::Matrix<double, 12, 12> FP;
+  FP.middleRows<3>(kTheta) = Ftt * P_.middleRows<3>(kTheta) - dt * P_.middleRows<3>(kBg);
+  FP.middleRows<3>(kVel) =
+      P_.middleRows<3>(kVel) + Fvt * P_.middleRows<3>(kTheta) + Fva * P_.middleRows<3>(kBa);
+  FP.middleRows<3>(kBa) = P_.middleRows<3>(kBa);
+  FP.middleRows<3>(kBg) = P_.middleRows<3>(kBg);
+  // P = FP * F^T (column blocks).
+  P_.middleCols<3>(kTheta) = FP.middleCols<3>(kTheta) * Ftt.transpose() - dt * FP.middleCols<3>(kBg);
+  P_.middleCols<3>(kVel) = FP.middleCols<3>(kVel) + FP.middleCols<3>(kTheta) * Fvt.transpose() +
+                           FP.middleCols<3>(kBa) * Fva.transpose();
+  P_.middleCols<3>(kBa) = FP.middleCols<3>(kBa);
+  P_.middleCols<3>(kBg) = FP.middleCols<3>(kBg);
+  P_.block<3, 3>(kTheta, kTheta).diagonal().array() += options_.gyro_noise * options_.gyro_noise * dt;
+  P_.block<3, 3>(kVel, kVel).diagonal().array() += options_.accel_noise * options_.accel_noise * dt;
+  P_.block<3, 3>(kBa, kBa).diagonal().array() += options_.accel_bias_walk * options_.accel_bias_walk * dt;
+  P_.block<3, 3>(kBg, kBg).diagonal().array() += options_.gyro_bias_walk * options_.gyro_bias_walk * dt;
 
   // Nominal state (midpoint attitude for the velocity integration).
   const Eigen::Quaterniond q_mid = q_wb_ * expQuat(0.5 * w * dt);
@@ -80,8 +91,8 @@ void BiasAwareEkf::propagate(const Vec3& accel_b, const Vec3& gyro_b, double dt)
 }
 
 template <int M>
-void BiasAwareEkf::update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,
-                          const Eigen::Matrix<double, M, M>& R) {
+void BiasAwareEkf::update(const Eigen::Matrix<double, M, 1>& innovation,
+                          const Eigen::Matrix<double, M, 12>& H, const Eigen::Matrix<double, M, M>& R) {
   const Eigen::Matrix<double, M, M> S = H * P_ * H.transpose() + R;
   const Eigen::Matrix<double, 12, M> K = P_ * H.transpose() * S.inverse();
   const Eigen::Matrix<double, 12, 1> dx = K * innovation;
@@ -94,8 +105,8 @@ void BiasAwareEkf::update(const Eigen::Matrix<double, M, 1>& innovation, const E
   b_g_ += dx.template segment<3>(kBg);
 }
 
-bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement,
-                                      double* nis) {
+bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R,
+                                      const Vec3& v_b_predicted_at_measurement, double* nis) {
   if (!initialized_) return false;
   const Mat3 R_wb = q_wb_.toRotationMatrix();
   Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();

@@ -115,7 +115,8 @@ void PoseEkf3d::propagate(const Vec3& accel_b, const Vec3& omega_b, const Mat3& 
 bool PoseEkf3d::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement) {
   const Vec3 innovation = z_b - v_b_predicted_at_measurement;
   const Mat3 S = P_.block<3, 3>(3, 3) + R;
-  if (options_.velocity_gate_chi2 > 0.0 && innovation.dot(S.ldlt().solve(innovation)) > options_.velocity_gate_chi2 &&
+  if (options_.velocity_gate_chi2 > 0.0 &&
+      innovation.dot(S.ldlt().solve(innovation)) > options_.velocity_gate_chi2 &&
       ++gated_in_row_ <= options_.max_gated_in_row)
     return false;
   gated_in_row_ = 0;
@@ -136,7 +137,8 @@ void PoseEkf3d::applyVelocity(const Vec3& innovation, const Mat3& R) {
 
 void PoseEkf3d::updateZeroVelocity() {
   // A standstill is never gated out.
-  applyVelocity(-x_.tail<3>(), Mat3::Identity() * options_.zero_velocity_sigma * options_.zero_velocity_sigma);
+  applyVelocity(-x_.tail<3>(),
+                Mat3::Identity() * options_.zero_velocity_sigma * options_.zero_velocity_sigma);
 }
 
 }  // namespace mrio

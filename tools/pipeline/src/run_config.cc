@@ -131,7 +131,8 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
 
   // IMU extrinsic.
   const BagTopicInfo* imu_info = inventory.find(out.input.imu_topic);
-  const std::string imu_frame = !config.imu_frame.empty() ? config.imu_frame : (imu_info ? imu_info->frame_id : "");
+  const std::string imu_frame =
+      !config.imu_frame.empty() ? config.imu_frame : (imu_info ? imu_info->frame_id : "");
   if (config.T_bi) {
     out.rig.T_bi = *config.T_bi;
     out.notes.push_back("imu extrinsic T_bi: from the config");
@@ -141,10 +142,11 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
     out.rig.T_bi = *T;
     out.notes.push_back("imu extrinsic T_bi: /tf_static " + config.body_frame + " -> " + imu_frame);
   } else {
-    throw std::runtime_error(fmt::format(
-        "{}: no extrinsic for the IMU: frame '{}' is not linked to body frame '{}' in /tf_static; set imu.T_bi "
-        "in the config",
-        inventory.path, imu_frame, config.body_frame));
+    throw std::runtime_error(
+        fmt::format("{}: no extrinsic for the IMU: frame '{}' is not linked to body frame '{}' in "
+                    "/tf_static; set imu.T_bi "
+                    "in the config",
+                    inventory.path, imu_frame, config.body_frame));
   }
 
   // Radar extrinsics, in the order of the resolved topics (radar_id = index).
@@ -169,10 +171,11 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
       out.notes.push_back("radar " + radar.name + " extrinsic: /tf_static " + config.body_frame + " -> " +
                           radar.frame_id);
     } else {
-      throw std::runtime_error(fmt::format(
-          "{}: no extrinsic for radar topic {}: frame '{}' is not linked to body frame '{}' in /tf_static; set "
-          "T_br for this topic under radars: in the config",
-          inventory.path, topic.topic, radar.frame_id, config.body_frame));
+      throw std::runtime_error(
+          fmt::format("{}: no extrinsic for radar topic {}: frame '{}' is not linked to body frame '{}' in "
+                      "/tf_static; set "
+                      "T_br for this topic under radars: in the config",
+                      inventory.path, topic.topic, radar.frame_id, config.body_frame));
     }
     out.rig.radars.push_back(radar);
   }
@@ -181,9 +184,9 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
 
 namespace {
 std::string poseJson(const Pose3& T) {
-  return fmt::format("{{\"translation\": [{}, {}, {}], \"rotation_xyzw\": [{}, {}, {}, {}]}}", jsonNumber(T.p.x()),
-                     jsonNumber(T.p.y()), jsonNumber(T.p.z()), jsonNumber(T.q.x()), jsonNumber(T.q.y()),
-                     jsonNumber(T.q.z()), jsonNumber(T.q.w()));
+  return fmt::format("{{\"translation\": [{}, {}, {}], \"rotation_xyzw\": [{}, {}, {}, {}]}}",
+                     jsonNumber(T.p.x()), jsonNumber(T.p.y()), jsonNumber(T.p.z()), jsonNumber(T.q.x()),
+                     jsonNumber(T.q.y()), jsonNumber(T.q.z()), jsonNumber(T.q.w()));
 }
 }  // namespace
 
@@ -207,12 +210,15 @@ std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& reso
   JsonEchoVisitor map;
   visitOptions(map, c.map);
   return fmt::format(
-      "{{\"source\": {}, \"input\": {{\"imu_topic\": {}, \"ground_truth_topic\": {}, \"reorder_window_s\": {}}}, "
-      "\"body_frame\": {}, \"imu\": {{\"T_bi\": {}}}, \"radars\": [{}], \"estimator\": {}, \"estimators\": {}, "
+      "{{\"source\": {}, \"input\": {{\"imu_topic\": {}, \"ground_truth_topic\": {}, \"reorder_window_s\": "
+      "{}}}, "
+      "\"body_frame\": {}, \"imu\": {{\"T_bi\": {}}}, \"radars\": [{}], \"estimator\": {}, \"estimators\": "
+      "{}, "
       "\"map\": {}}}",
-      jsonEscape(config.source), jsonEscape(resolved.input.imu_topic), jsonEscape(resolved.input.ground_truth_topic),
-      jsonNumber(config.input.reorder_window_s), jsonEscape(config.body_frame), poseJson(resolved.rig.T_bi), radars,
-      jsonEscape(config.estimator), est.str(), map.str());
+      jsonEscape(config.source), jsonEscape(resolved.input.imu_topic),
+      jsonEscape(resolved.input.ground_truth_topic), jsonNumber(config.input.reorder_window_s),
+      jsonEscape(config.body_frame), poseJson(resolved.rig.T_bi), radars, jsonEscape(config.estimator),
+      est.str(), map.str());
 }
 
 }  // namespace mrio

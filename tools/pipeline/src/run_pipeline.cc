@@ -27,7 +27,8 @@ class RunWriter {
     std::filesystem::create_directories(dir);
     open(traj_, "trajectory.tum", "# t x y z qx qy qz qw (body pose in the odometry frame)\n");
     open(vel_, "velocity.csv",
-         "t,vx_b,vy_b,vz_b,vx_w,vy_w,vz_w,radar_ok,radar_vx_b,radar_vy_b,radar_vz_b,radar_sx,radar_sy,radar_sz,"
+         "t,vx_b,vy_b,vz_b,vx_w,vy_w,vz_w,radar_ok,radar_vx_b,radar_vy_b,radar_vz_b,radar_sx,radar_sy,radar_"
+         "sz,"
          "static\n");
     open(bias_, "bias.csv", "t,bax,bay,baz,sigma_bax,sigma_bay,sigma_baz,bgx,bgy,bgz\n");
   }
@@ -42,12 +43,12 @@ class RunWriter {
     const Eigen::Vector3d rs = s.radar_velocity_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
     std::fprintf(vel_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d\n",
                  formatTime(s.t).c_str(), s.v_b.x(), s.v_b.y(), s.v_b.z(), s.v_w.x(), s.v_w.y(), s.v_w.z(),
-                 s.has_radar_velocity ? 1 : 0, s.radar_velocity_b.x(), s.radar_velocity_b.y(), s.radar_velocity_b.z(),
-                 rs.x(), rs.y(), rs.z(), s.is_static ? 1 : 0);
+                 s.has_radar_velocity ? 1 : 0, s.radar_velocity_b.x(), s.radar_velocity_b.y(),
+                 s.radar_velocity_b.z(), rs.x(), rs.y(), rs.z(), s.is_static ? 1 : 0);
     const Eigen::Vector3d sb = s.accel_bias_var.cwiseMax(0.0).cwiseSqrt();
     std::fprintf(bias_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.8f,%.8f,%.8f\n", formatTime(s.t).c_str(),
-                 s.accel_bias.x(), s.accel_bias.y(), s.accel_bias.z(), sb.x(), sb.y(), sb.z(), s.gyro_bias.x(),
-                 s.gyro_bias.y(), s.gyro_bias.z());
+                 s.accel_bias.x(), s.accel_bias.y(), s.accel_bias.z(), sb.x(), sb.y(), sb.z(),
+                 s.gyro_bias.x(), s.gyro_bias.y(), s.gyro_bias.z());
     ++rows_;
   }
   void writeGroundTruth(const StampedPose& p) {
@@ -96,7 +97,8 @@ class Progress {
 
 std::string statsJson(const RunStats& stats) {
   std::string counters, timings;
-  for (const auto& [k, v] : stats.counters()) counters += fmt::format("{}{}: {}", counters.empty() ? "" : ", ", jsonEscape(k), v);
+  for (const auto& [k, v] : stats.counters())
+    counters += fmt::format("{}{}: {}", counters.empty() ? "" : ", ", jsonEscape(k), v);
   for (const auto& [k, v] : stats.timings())
     timings += fmt::format("{}{}: {{\"total_s\": {}, \"calls\": {}, \"mean_us\": {}, \"max_us\": {}}}",
                            timings.empty() ? "" : ", ", jsonEscape(k), jsonNumber(v.total_s), v.calls,
@@ -173,7 +175,8 @@ RunResult runBag(const RunRequest& req) {
       any = true;
       t_last = std::max(t_last, t);
       drain();
-      if (total_msgs > 0 && (imu_count & 255) == 0) progress.update(static_cast<double>(imu_count) / total_msgs);
+      if (total_msgs > 0 && (imu_count & 255) == 0)
+        progress.update(static_cast<double>(imu_count) / total_msgs);
     }
     const auto t0 = Clock::now();
     estimator->finish();
@@ -207,18 +210,22 @@ RunResult runBag(const RunRequest& req) {
     const std::string reader_stats = statsJson(reader ? reader->stats() : empty);
     const std::string est_stats = statsJson(estimator ? estimator->stats() : empty);
     std::vector<std::string> est_notes = estimator ? estimator->notes() : std::vector<std::string>{};
-    const double per_scan_us = result.scans ? 1e6 * result.estimator_s / static_cast<double>(result.scans) : 0.0;
+    const double per_scan_us =
+        result.scans ? 1e6 * result.estimator_s / static_cast<double>(result.scans) : 0.0;
     sum << fmt::format(
         "{{\n  \"ok\": {},\n  \"error\": {},\n  \"bag\": {},\n  \"estimator\": {},\n  \"discovered\": {},\n"
         "  \"estimator_notes\": {},\n  \"data_duration_s\": {},\n  \"loop_s\": {},\n  \"estimator_s\": {},\n"
-        "  \"real_time_factor_loop\": {},\n  \"real_time_factor_estimator\": {},\n  \"estimator_us_per_scan\": {},\n"
-        "  \"states\": {},\n  \"radar_scans\": {},\n  \"map_points_raw\": {},\n  \"map_points_written\": {},\n"
+        "  \"real_time_factor_loop\": {},\n  \"real_time_factor_estimator\": {},\n  "
+        "\"estimator_us_per_scan\": {},\n"
+        "  \"states\": {},\n  \"radar_scans\": {},\n  \"map_points_raw\": {},\n  \"map_points_written\": "
+        "{},\n"
         "  \"reader\": {},\n  \"estimator_stats\": {},\n  \"config\": {}\n}}\n",
         result.ok ? "true" : "false", result.ok ? "null" : jsonEscape(result.error), jsonEscape(req.bag),
-        jsonEscape(req.config.estimator), stringList(notes), stringList(est_notes), jsonNumber(result.data_duration_s),
-        jsonNumber(result.loop_s), jsonNumber(result.estimator_s), jsonNumber(result.realTimeFactor()),
-        jsonNumber(result.estimatorRealTimeFactor()), jsonNumber(per_scan_us), result.states, result.scans,
-        map ? map->rawSize() : 0, map_points, reader_stats, est_stats, config_json);
+        jsonEscape(req.config.estimator), stringList(notes), stringList(est_notes),
+        jsonNumber(result.data_duration_s), jsonNumber(result.loop_s), jsonNumber(result.estimator_s),
+        jsonNumber(result.realTimeFactor()), jsonNumber(result.estimatorRealTimeFactor()),
+        jsonNumber(per_scan_us), result.states, result.scans, map ? map->rawSize() : 0, map_points,
+        reader_stats, est_stats, config_json);
   }
   return result;
 }

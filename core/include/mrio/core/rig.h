@@ -27,7 +27,7 @@ struct RadarFilter {
   double outer_radius = 10.0;  ///< [m] farther points are beyond the usable range
   double z_min = -1e9;         ///< [m] optional body-frame z band
   double z_max = 1e9;
-  double min_intensity = -1e9;  ///< SNR/intensity threshold
+  double min_intensity = -1e9;    ///< SNR/intensity threshold
   double max_abs_doppler = 10.0;  ///< [m/s] beyond the radar's unambiguous Doppler
 };
 

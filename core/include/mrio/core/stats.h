@@ -43,7 +43,8 @@ class ScopedTimer {
   ScopedTimer(RunStats& stats, const char* stage)
       : stats_(stats), stage_(stage), start_(std::chrono::steady_clock::now()) {}
   ~ScopedTimer() {
-    stats_.addTiming(stage_, std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count());
+    stats_.addTiming(stage_,
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count());
   }
   ScopedTimer(const ScopedTimer&) = delete;
   ScopedTimer& operator=(const ScopedTimer&) = delete;

@@ -10,17 +10,17 @@ namespace mrio {
 /// One IMU sample in the IMU's own frame `i` (the rig's T_bi maps it into the body).
 struct ImuSample {
   Timestamp t = 0;
-  Eigen::Vector3d accel_i = Eigen::Vector3d::Zero();  ///< specific force [m/s^2]
-  Eigen::Vector3d gyro_i = Eigen::Vector3d::Zero();   ///< angular rate [rad/s]
-  bool has_orientation = false;                       ///< AHRS output present
+  Eigen::Vector3d accel_i = Eigen::Vector3d::Zero();         ///< specific force [m/s^2]
+  Eigen::Vector3d gyro_i = Eigen::Vector3d::Zero();          ///< angular rate [rad/s]
+  bool has_orientation = false;                              ///< AHRS output present
   Eigen::Quaterniond q_wi = Eigen::Quaterniond::Identity();  ///< AHRS attitude of the IMU
 };
 
 /// One radar detection in the radar frame `r`.
 struct RadarPoint {
   Eigen::Vector3d p_r = Eigen::Vector3d::Zero();  ///< position [m]
-  double doppler = 0.0;    ///< radial velocity [m/s], positive = moving away
-  double intensity = 0.0;  ///< SNR or intensity as the driver reports it
+  double doppler = 0.0;                           ///< radial velocity [m/s], positive = moving away
+  double intensity = 0.0;                         ///< SNR or intensity as the driver reports it
 };
 
 /// All detections of one radar frame.

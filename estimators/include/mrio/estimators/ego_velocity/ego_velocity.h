@@ -24,9 +24,9 @@ std::string toString(EgoVelocityMethod method);
 
 struct EgoVelocityOptions {
   EgoVelocityMethod method = EgoVelocityMethod::kLeastSquares;
-  int min_points = 5;             ///< fewer inliers: no solution
-  double max_condition = 50.0;    ///< sqrt of eigenvalue ratio of H^T H; above: degenerate
-  double doppler_sigma = 0.05;    ///< [m/s] floor of the per-point noise (quantisation ~0.125/sqrt(12))
+  int min_points = 5;           ///< fewer inliers: no solution
+  double max_condition = 50.0;  ///< sqrt of eigenvalue ratio of H^T H; above: degenerate
+  double doppler_sigma = 0.05;  ///< [m/s] floor of the per-point noise (quantisation ~0.125/sqrt(12))
   /// [m/s] added in quadrature to each axis of the solution covariance: per-scan errors the
   /// residuals cannot show (quantisation shared by all points, scan-internal motion, timing).
   double velocity_sigma_offset = 0.04;
@@ -49,7 +49,15 @@ struct EgoVelocityOptions {
 };
 
 /// Why a point was rejected (counted per reason in the run summary).
-enum class RejectReason { kNonFinite, kInnerRadius, kOuterRadius, kZBand, kIntensity, kDopplerRange, kOutlier };
+enum class RejectReason {
+  kNonFinite,
+  kInnerRadius,
+  kOuterRadius,
+  kZBand,
+  kIntensity,
+  kDopplerRange,
+  kOutlier
+};
 const char* toString(RejectReason reason);
 
 /// Applies one radar's RadarFilter. Keeps points that pass; counts the others in `stats`

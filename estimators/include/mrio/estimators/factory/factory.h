@@ -6,6 +6,7 @@
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/core/rig.h"
+#include "mrio/estimators/dead_reckoning/radar_gyro_dead_reckoning.h"
 #include "mrio/estimators/estimator.h"
 #include "mrio/estimators/mrio_ekf/mrio_ekf.h"
 
@@ -14,6 +15,7 @@ namespace mrio {
 /// Options of every estimator, one section each in the YAML config.
 struct EstimatorSettings {
   MrioEkfOptions mrio_ekf;
+  DeadReckoningOptions dead_reckoning;
 };
 void visitOptions(OptionsVisitor& v, EstimatorSettings& s);
 

@@ -27,11 +27,11 @@ struct MrioEkfOptions {
   Stage1Options stage1;
   Stage2Options stage2;
   StandstillOptions standstill;
-  double slot_window_s = 0.025;   ///< scans of different radars this close form one slot
+  double slot_window_s = 0.025;         ///< scans of different radars this close form one slot
   std::string heading_source = "gyro";  ///< "gyro" (Stage I yaw) or "ahrs" (IMU yaw, drift-compensated)
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
-  double max_imu_gap_s = 0.1;     ///< longer gaps are reported and bridged with one step
-  bool output_imu_rate = false;   ///< also output a state at every IMU sample
+  double max_imu_gap_s = 0.1;                  ///< longer gaps are reported and bridged with one step
+  bool output_imu_rate = false;                ///< also output a state at every IMU sample
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, MrioEkfOptions& o);
@@ -55,8 +55,8 @@ class MrioEkf : public Estimator {
  private:
   void processSlot();
   void tryInitialize(const EgoVelocityResult* radar);
-  void initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Eigen::Vector3d& v_b, const Eigen::Vector3d& b_g,
-                    double gyro_bias_sigma, const std::string& how);
+  void initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Eigen::Vector3d& v_b,
+                    const Eigen::Vector3d& b_g, double gyro_bias_sigma, const std::string& how);
   void propagate(const BodyImu& imu);
   Eigen::Quaterniond outputAttitude() const;
   double headingMeasurement() const;

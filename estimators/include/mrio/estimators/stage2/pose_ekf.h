@@ -11,11 +11,11 @@
 namespace mrio {
 
 struct Stage2Options {
-  std::string mode = "3d";           ///< "2d" (x, y, v, yaw) or "3d" (position, body velocity)
-  double accel_noise = 0.05;         ///< [m/s^2/sqrt(Hz)] corrected acceleration, incl. offset error
-  double gyro_noise = 0.002;         ///< [rad/s/sqrt(Hz)] yaw rate (2d)
-  double position_noise = 1e-4;      ///< [m/sqrt(Hz)] keeps P well conditioned
-  double yaw_update_sigma = 0.01;    ///< [rad] IMU yaw measurement (2d)
+  std::string mode = "3d";            ///< "2d" (x, y, v, yaw) or "3d" (position, body velocity)
+  double accel_noise = 0.05;          ///< [m/s^2/sqrt(Hz)] corrected acceleration, incl. offset error
+  double gyro_noise = 0.002;          ///< [rad/s/sqrt(Hz)] yaw rate (2d)
+  double position_noise = 1e-4;       ///< [m/sqrt(Hz)] keeps P well conditioned
+  double yaw_update_sigma = 0.01;     ///< [rad] IMU yaw measurement (2d)
   double zero_velocity_sigma = 0.01;  ///< [m/s]
   double velocity_gate_chi2 = 16.27;  ///< chi-square gate (3 dof in 3d, 1 dof uses 10.83); <= 0 off
   int max_gated_in_row = 5;           ///< after this many rejections in a row the next one is taken

@@ -16,20 +16,20 @@ namespace mrio {
 struct RadarSetup {
   RadarTopicConfig input;
   std::string name;
-  std::string frame_id;          ///< empty: the cloud's frame_id
-  std::optional<Pose3> T_br;     ///< empty: from /tf_static
+  std::string frame_id;               ///< empty: the cloud's frame_id
+  std::optional<Pose3> T_br;          ///< empty: from /tf_static
   std::optional<RadarFilter> filter;  ///< empty: RunConfig::radar_filter
   double time_offset_s = 0.0;
 };
 
 struct RunConfig {
   std::string source = "(built-in defaults)";  ///< file the config came from
-  BagInputConfig input;        ///< radars filled from `radars` below
+  BagInputConfig input;                        ///< radars filled from `radars` below
   std::string body_frame = "base_link";
-  std::string imu_frame;       ///< empty: the Imu messages' frame_id
-  std::optional<Pose3> T_bi;   ///< empty: /tf_static, identity when the IMU frame is the body
+  std::string imu_frame;           ///< empty: the Imu messages' frame_id
+  std::optional<Pose3> T_bi;       ///< empty: /tf_static, identity when the IMU frame is the body
   std::vector<RadarSetup> radars;  ///< empty: discovered
-  RadarFilter radar_filter;    ///< default filter of radars without their own
+  RadarFilter radar_filter;        ///< default filter of radars without their own
   std::string estimator = "mrio-ekf";
   EstimatorSettings estimators;
   MapOptions map;

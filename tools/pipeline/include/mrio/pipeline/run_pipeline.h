@@ -16,13 +16,13 @@ struct RunRequest {
 
 struct RunResult {
   bool ok = false;
-  std::string error;             ///< what went wrong (outputs so far are still written)
+  std::string error;  ///< what went wrong (outputs so far are still written)
   std::string summary_path;
   std::string trajectory_path;
   std::string ground_truth_path;  ///< empty without a ground-truth topic
-  double data_duration_s = 0.0;  ///< header-time span of the data
-  double loop_s = 0.0;           ///< processing loop wall time (bag opening excluded)
-  double estimator_s = 0.0;      ///< of which inside the estimator
+  double data_duration_s = 0.0;   ///< header-time span of the data
+  double loop_s = 0.0;            ///< processing loop wall time (bag opening excluded)
+  double estimator_s = 0.0;       ///< of which inside the estimator
   std::int64_t states = 0;
   std::int64_t scans = 0;
   double realTimeFactor() const { return loop_s > 0.0 ? data_duration_s / loop_s : 0.0; }

@@ -1,0 +1,105 @@
+#include "mrio/estimators/dead_reckoning/radar_gyro_dead_reckoning.h"
+
+#include <stdexcept>
+
+#include "mrio/core/so3.h"
+#include "mrio/estimators/mrio_ekf/mrio_ekf.h"
+
+namespace mrio {
+
+void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
+  v.section("ego_velocity", [&](OptionsVisitor& s) { visitOptions(s, o.ego_velocity); });
+  v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
+  v.field("slot_window_s", o.slot_window_s);
+}
+
+std::string DeadReckoningOptions::validate() const {
+  for (const std::string& e : {ego_velocity.validate(), standstill.validate()})
+    if (!e.empty()) return e;
+  if (!(slot_window_s >= 0.0 && slot_window_s < 0.1)) return "slot_window_s must be in [0, 0.1) s";
+  return "";
+}
+
+RadarGyroDeadReckoning::RadarGyroDeadReckoning(const DeadReckoningOptions& options, const Rig& rig)
+    : options_(options),
+      imu_frontend_(rig.T_bi),
+      ego_solver_(options.ego_velocity, rig),
+      standstill_(options.standstill) {
+  const std::string e = options_.validate();
+  if (!e.empty()) throw std::invalid_argument("dead-reckoning options: " + e);
+}
+
+void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
+  const BodyImu imu = imu_frontend_.toBody(raw);
+  if (last_imu_ && imu.t <= last_imu_->t) return;
+  standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
+  if (!slot_.empty() && imu.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
+  const bool is_static = standstill_.staticDuration(imu.t) >= options_.standstill.init_static_s;
+  if (is_static) {
+    // Standstill: the mean gyro is the bias; the mean specific force gives the tilt.
+    b_g_ = standstill_.meanGyro();
+    const Eigen::Quaterniond tilt = attitudeFromGravity(standstill_.meanAccel());
+    const double yaw = initialized_ ? yawOf(q_wb_) : 0.0;
+    q_wb_ = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * tilt);
+    v_b_.setZero();
+    if (!initialized_)
+      notes_.push_back("initialised at t=" + formatTime(imu.t) + " on a detected standstill");
+    initialized_ = true;
+  } else if (initialized_ && last_imu_) {
+    const double dt = toSeconds(imu.t - last_imu_->t);
+    const Eigen::Vector3d w = 0.5 * (imu.gyro_b + last_imu_->gyro_b) - b_g_;
+    const Eigen::Quaterniond q_mid = q_wb_ * expQuat(0.5 * w * dt);
+    p_w_ += q_mid * v_b_ * dt;
+    q_wb_ = (q_wb_ * expQuat(w * dt)).normalized();
+  }
+  last_imu_ = imu;
+}
+
+void RadarGyroDeadReckoning::addRadarScan(const RadarScan& scan) {
+  if (!slot_.empty() && scan.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
+  slot_.push_back(scan);
+}
+
+void RadarGyroDeadReckoning::processSlot() {
+  ScopedTimer timer(stats_, "radar_slot");
+  const Timestamp t_slot = slot_.front().t;
+  std::vector<const RadarScan*> scans;
+  for (const RadarScan& s : slot_) scans.push_back(&s);
+  const Eigen::Vector3d omega =
+      last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - b_g_) : Eigen::Vector3d::Zero();
+  EgoVelocityResult ego = ego_solver_.solve(scans, omega, &stats_);
+  slot_.clear();
+  using Verdict = StandstillDetector::RadarVerdict;
+  const bool moving =
+      ego.status == EgoVelocityResult::Status::kOk && ego.v_b.norm() > options_.standstill.moving_speed;
+  standstill_.addRadar(t_slot, ego.status == EgoVelocityResult::Status::kStatic ? Verdict::kStatic
+                               : moving                                         ? Verdict::kMoving
+                                                                                : Verdict::kNone);
+  if (!initialized_) return;
+  if (ego.ok()) v_b_ = ego.v_b;
+  EstimatorOutput out;
+  out.state.t = last_imu_ ? last_imu_->t : 0;
+  out.state.q_wb = q_wb_;
+  out.state.p_wb = p_w_;
+  out.state.v_b = v_b_;
+  out.state.v_w = q_wb_ * v_b_;
+  out.state.gyro_bias = b_g_;
+  out.state.omega_b = omega;
+  out.state.has_radar_velocity = ego.ok();
+  out.state.radar_velocity_b = ego.v_b;
+  out.state.radar_velocity_cov = ego.cov;
+  out.inliers_b = std::move(ego.inliers_b);
+  outputs_.push_back(std::move(out));
+}
+
+void RadarGyroDeadReckoning::finish() {
+  if (!slot_.empty()) processSlot();
+}
+
+std::vector<EstimatorOutput> RadarGyroDeadReckoning::takeOutputs() {
+  std::vector<EstimatorOutput> out;
+  out.swap(outputs_);
+  return out;
+}
+
+}  // namespace mrio

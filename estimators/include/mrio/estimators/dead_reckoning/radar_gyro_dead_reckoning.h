@@ -1,0 +1,52 @@
+#pragma once
+// `dead-reckoning`: a deliberately simple yardstick. Attitude from the gyro (bias averaged at
+// every detected standstill), position from the latest radar ego-velocity rotated into the
+// world. No accelerometer beyond the initial tilt. An EKF that loses to this has a bug.
+#include <optional>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/standstill_detector.h"
+#include "mrio/estimators/ego_velocity/ego_velocity.h"
+#include "mrio/estimators/estimator.h"
+
+namespace mrio {
+
+struct DeadReckoningOptions {
+  EgoVelocityOptions ego_velocity;
+  StandstillOptions standstill;
+  double slot_window_s = 0.025;
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o);
+
+class RadarGyroDeadReckoning : public Estimator {
+ public:
+  RadarGyroDeadReckoning(const DeadReckoningOptions& options, const Rig& rig);
+  std::string name() const override { return "dead-reckoning"; }
+  void addImu(const ImuSample& imu) override;
+  void addRadarScan(const RadarScan& scan) override;
+  void finish() override;
+  std::vector<EstimatorOutput> takeOutputs() override;
+  const RunStats& stats() const override { return stats_; }
+  std::vector<std::string> notes() const override { return notes_; }
+
+ private:
+  void processSlot();
+  DeadReckoningOptions options_;
+  ImuFrontend imu_frontend_;
+  EgoVelocitySolver ego_solver_;
+  StandstillDetector standstill_;
+  bool initialized_ = false;
+  std::optional<BodyImu> last_imu_;
+  Eigen::Quaterniond q_wb_ = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d p_w_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d v_b_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d b_g_ = Eigen::Vector3d::Zero();
+  std::vector<RadarScan> slot_;
+  std::vector<EstimatorOutput> outputs_;
+  RunStats stats_;
+  std::vector<std::string> notes_;
+};
+
+}  // namespace mrio

@@ -1,0 +1,103 @@
+// mrio-ekf on the shared real recording (handheld TI IWR6843AOP + ADIS16448, a closed loop of
+// ~24 m, static for the first ~11.4 s and the last ~6.7 s). No ground truth: checked by physics.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/shared_data.h"
+#include "mrio/core/trajectory.h"
+#include "mrio/core/trajectory_metrics.h"
+#include "mrio/pipeline/run_pipeline.h"
+
+namespace mrio {
+namespace {
+
+struct VelocityRow {
+  double t;
+  Eigen::Vector3d v_b;
+};
+
+std::vector<VelocityRow> readVelocity(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<VelocityRow> rows;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
+    rows.push_back({v.at(0), Eigen::Vector3d(v.at(1), v.at(2), v.at(3))});
+  }
+  return rows;
+}
+
+class SharedBag : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!std::filesystem::exists(test::demoBag())) return;
+    out_dir_ = (std::filesystem::temp_directory_path() / "mrio_test_shared_bag").string();
+    RunRequest req;
+    req.bag = test::demoBag();
+    req.config = loadRunConfig(test::sourceFile("config/ti_mmwave_demo.yaml"));
+    req.out_dir = out_dir_;
+    result_ = runBag(req);
+  }
+  void SetUp() override { MRIO_SKIP_WITHOUT(test::demoBag()); }
+  static std::string out_dir_;
+  static RunResult result_;
+};
+std::string SharedBag::out_dir_;
+RunResult SharedBag::result_;
+
+TEST_F(SharedBag, RunsAndWritesEveryOutput) {
+  ASSERT_TRUE(result_.ok) << result_.error;
+  EXPECT_EQ(result_.scans, 412);
+  EXPECT_NEAR(result_.data_duration_s, 40.3, 0.3);
+  for (const char* f : {"trajectory.tum", "velocity.csv", "bias.csv", "map.pcd", "summary.json"})
+    EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(out_dir_) / f)) << f;
+  // One state per radar slot once initialised (the first ~0.4 s are spent detecting standstill).
+  EXPECT_GT(result_.states, 395);
+}
+
+TEST_F(SharedBag, SpeedIsNearZeroWhileStatic) {
+  ASSERT_TRUE(result_.ok) << result_.error;
+  const auto rows = readVelocity(out_dir_ + "/velocity.csv");
+  ASSERT_FALSE(rows.empty());
+  const double t0 = rows.front().t, t1 = rows.back().t;
+  int n_start = 0, n_end = 0;
+  for (const auto& r : rows) {
+    // Static: first 11 s and last 6 s (the shared README measured 11.4 s and 6.7 s).
+    // 2 cm/s: a standstill the filter does not recognise drifts at tenths of m/s within seconds.
+    if (r.t < t0 + 11.0) {
+      EXPECT_LT(r.v_b.norm(), 0.02) << "t=" << r.t - t0;
+      ++n_start;
+    }
+    if (r.t > t1 - 6.0) {
+      EXPECT_LT(r.v_b.norm(), 0.02) << "t=" << r.t - t0;
+      ++n_end;
+    }
+  }
+  EXPECT_GT(n_start, 100);
+  EXPECT_GT(n_end, 50);
+}
+
+TEST_F(SharedBag, ClosesTheLoop) {
+  ASSERT_TRUE(result_.ok) << result_.error;
+  const ClosedLoopError e = closedLoop(readTum(out_dir_ + "/trajectory.tum"));
+  std::cout << "closed loop: path " << e.path_length << " m, end error 2D " << e.error_2d << " m, 3D "
+            << e.error_3d << " m, yaw " << e.yaw_error_deg << " deg\n";
+  // The handheld loop is ~24 m (a wrong extrinsic rotation gives 130 m here).
+  EXPECT_NEAR(e.path_length, 23.8, 1.0);
+  // Issue 2's target is <= 0.10 m (the published EKF-RIO ends 0.142 m off); measured 0.060 m.
+  // A dropped lever arm, a sign error or an ignored bias end metres away.
+  EXPECT_LT(e.error_2d, 0.10);
+  // Yaw: gyro calibrated at the first standstill; measured -2.9 deg (EKF-RIO 1.7 deg).
+  EXPECT_LT(std::abs(e.yaw_error_deg), 4.0);
+}
+
+}  // namespace
+}  // namespace mrio
