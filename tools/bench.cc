@@ -80,8 +80,6 @@ void registerBenchCommand(CLI::App& app) {
     BagMessage msg;
     Timestamp t_first = 0, t_last = 0;
     while (reader.next(&msg)) {
-      if (auto* scan = std::get_if<RadarScan>(&msg))
-        scan->t += resolved.rig.radars[static_cast<std::size_t>(scan->radar_id)].time_offset;
       if (std::holds_alternative<GroundTruthPose>(msg)) continue;
       const Timestamp t = std::visit(
           [](const auto& m) -> Timestamp {

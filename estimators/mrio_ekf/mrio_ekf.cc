@@ -38,6 +38,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.field("slot_window_s", o.slot_window_s);
   v.choice("heading_source", o.heading_source, {"gyro", "ahrs"});
+  v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
   v.field("output_imu_rate", o.output_imu_rate);
@@ -191,6 +192,13 @@ void MrioEkf::processSlot() {
       stage2_2d_.updateZeroVelocity();
     }
   } else if (ego.ok()) {
+    if (ego.status == EgoVelocityResult::Status::kStatic) {
+      // Every point in the zero-Doppler bin: v = 0 to within the bin, even while the IMU is
+      // still shaking (a robot braking, a rig being set down). No gyro calibration here.
+      const double s = 0.5 * options_.ego_velocity.zero_doppler_abs;
+      ego.cov = Eigen::Matrix3d::Identity() * s * s;
+      stats_.count("radar/zero_velocity_updates");
+    }
     if (stage1_.updateBodyVelocity(ego.v_b, ego.cov, slot_v1_pred_)) {
       stats_.count("stage1/velocity_updates");
     } else {
@@ -203,6 +211,11 @@ void MrioEkf::processSlot() {
       accepted = stage2_2d_.updateSpeed(ego.v_b.x() + stage2_2d_.speed() - slot_s2_pred_, ego.cov(0, 0));
     }
     stats_.count(accepted ? "stage2/velocity_updates" : "stage2/velocity_gated");
+  }
+  // Gravity removal with the IMU's own orientation when it has one (roll/pitch only).
+  if (options_.ahrs_tilt_sigma > 0.0 && last_imu_ && last_imu_->has_orientation) {
+    stage1_.updateTilt(last_imu_->q_wb, options_.ahrs_tilt_sigma);
+    stats_.count("stage1/tilt_updates");
   }
   if (!mode_3d_) {
     const double s = options_.stage2.yaw_update_sigma;

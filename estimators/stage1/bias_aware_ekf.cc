@@ -136,6 +136,15 @@ void BiasAwareEkf::updateZeroVelocity() {
   update<3>(-v_b_now, H, Mat3::Identity() * s2);
 }
 
+void BiasAwareEkf::updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma) {
+  if (!initialized_) return;
+  const Vec3 up_predicted = q_wb_.conjugate() * Vec3::UnitZ();
+  const Vec3 up_measured = q_wb_ahrs.conjugate() * Vec3::UnitZ();
+  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
+  H.block<3, 3>(0, kTheta) = skew(up_predicted);
+  update<3>(up_measured - up_predicted, H, Mat3::Identity() * sigma * sigma);
+}
+
 void BiasAwareEkf::updateZeroRate(const Vec3& mean_gyro_b, int n_samples) {
   if (!initialized_ || n_samples <= 0) return;
   Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();

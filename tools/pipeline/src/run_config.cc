@@ -87,6 +87,7 @@ RunConfig parse(YamlSection root) {
     r.read("intensity_field", setup.input.intensity_field);
     r.read("frame_id", setup.frame_id);
     r.read("time_offset_s", setup.time_offset_s);
+    setup.input.time_offset = fromSeconds(setup.time_offset_s);
     if (r.has("T_br")) {
       YamlSection pose = r.section("T_br");
       setup.T_br = readPose(pose);

@@ -165,7 +165,6 @@ RunResult runBag(const RunRequest& req) {
         estimator->addImu(*imu);
         ++imu_count;
       } else if (auto* scan = std::get_if<RadarScan>(&msg)) {
-        scan->t += resolved.rig.radars[static_cast<std::size_t>(scan->radar_id)].time_offset;
         t = scan->t;
         estimator->addRadarScan(*scan);
         ++result.scans;
@@ -186,6 +185,8 @@ RunResult runBag(const RunRequest& req) {
     result.loop_s = since(t_loop);
     result.estimator_s = t_est;
     result.data_duration_s = any ? toSeconds(t_last - t_first) : 0.0;
+    result.data_start = t_first;
+    result.data_end = t_last;
     writer->flush();
     if (req.config.map.enabled) map_points = map->writePcd(writer->path("map.pcd"));
     result.ok = true;

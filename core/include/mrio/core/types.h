@@ -25,7 +25,7 @@ struct RadarPoint {
 
 /// All detections of one radar frame.
 struct RadarScan {
-  Timestamp t = 0;   ///< measurement time (already corrected by the rig's time offset)
+  Timestamp t = 0;   ///< measurement time (drivers add the configured radar time offset)
   int radar_id = 0;  ///< index into Rig::radars
   std::vector<RadarPoint> points;
 };

@@ -56,6 +56,9 @@ class BiasAwareEkf {
                           double* nis = nullptr);
   /// Standstill: v = 0 and the mean gyro over `n_samples` samples equals the gyro bias.
   void updateZeroVelocity();
+  /// AHRS roll/pitch: the measured up direction in the body frame, R_wb_ahrs^T e_z. Its yaw is
+  /// not used (it drifts without a magnetometer).
+  void updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma);
   void updateZeroRate(const Vec3& mean_gyro_b, int n_samples);
 
   Eigen::Quaterniond q_wb() const { return q_wb_; }

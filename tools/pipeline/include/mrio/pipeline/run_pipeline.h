@@ -1,6 +1,5 @@
 #pragma once
 // One estimator over one bag: the loop shared by `mrio run`, `mrio compare` and `mrio demo`.
-#include <functional>
 #include <string>
 
 #include "mrio/pipeline/run_config.h"
@@ -21,8 +20,10 @@ struct RunResult {
   std::string trajectory_path;
   std::string ground_truth_path;  ///< empty without a ground-truth topic
   double data_duration_s = 0.0;   ///< header-time span of the data
-  double loop_s = 0.0;            ///< processing loop wall time (bag opening excluded)
-  double estimator_s = 0.0;       ///< of which inside the estimator
+  Timestamp data_start = 0;       ///< first and last sensor message time
+  Timestamp data_end = 0;
+  double loop_s = 0.0;       ///< processing loop wall time (bag opening excluded)
+  double estimator_s = 0.0;  ///< of which inside the estimator
   std::int64_t states = 0;
   std::int64_t scans = 0;
   double realTimeFactor() const { return loop_s > 0.0 ? data_duration_s / loop_s : 0.0; }

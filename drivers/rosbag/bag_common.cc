@@ -1,0 +1,116 @@
+#include "bag_common.h"
+
+#include <fmt/format.h>
+#include <ros/serialization.h>
+#include <rosbag/view.h>
+
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
+
+namespace mrio::detail {
+namespace {
+
+// True when the first field of a message definition is a std_msgs/Header.
+bool startsWithHeader(const std::string& definition) {
+  std::istringstream in(definition);
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::size_t start = line.find_first_not_of(" \t\r");
+    if (start == std::string::npos || line[start] == '#') continue;
+    std::istringstream fields(line.substr(start));
+    std::string type, name;
+    fields >> type >> name;
+    return (type == "Header" || type == "std_msgs/Header") && !name.empty();
+  }
+  return false;
+}
+
+std::uint32_t readU32(const std::uint8_t* p) {
+  // ROS serialization is little-endian.
+  return static_cast<std::uint32_t>(p[0]) | static_cast<std::uint32_t>(p[1]) << 8 |
+         static_cast<std::uint32_t>(p[2]) << 16 | static_cast<std::uint32_t>(p[3]) << 24;
+}
+
+}  // namespace
+
+ros::Time toRosTime(Timestamp t, const std::string& what) {
+  constexpr Timestamp kMax = static_cast<Timestamp>(UINT32_MAX) * 1'000'000'000LL + 999'999'999LL;
+  if (t < 0 || t > kMax) {
+    throw std::runtime_error(fmt::format("{}: time {} cannot be stored as a ros::Time", what, formatTime(t)));
+  }
+  return ros::Time(static_cast<std::uint32_t>(t / 1'000'000'000LL),
+                   static_cast<std::uint32_t>(t % 1'000'000'000LL));
+}
+
+std::unique_ptr<rosbag::Bag> openBagForReading(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(fmt::format("bag {}: no such file", path));
+  if (std::filesystem::is_directory(path, ec)) {
+    throw std::runtime_error(fmt::format("bag {}: is a directory, not a ROS 1 bag", path));
+  }
+  auto bag = std::make_unique<rosbag::Bag>();
+  try {
+    bag->open(path, rosbag::bagmode::Read);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("bag {}: cannot open as a ROS 1 bag: {}", path, e.what()));
+  }
+  return bag;
+}
+
+std::optional<RawHeader> readLeadingHeader(const rosbag::MessageInstance& m) {
+  if (m.getDataType() != kHeaderType && !startsWithHeader(m.getMessageDefinition())) return std::nullopt;
+  const std::uint32_t size = m.size();
+  if (size < 16) return std::nullopt;
+  std::vector<std::uint8_t> buf(size);
+  ros::serialization::OStream stream(buf.data(), size);
+  m.write(stream);
+  RawHeader h;
+  h.seq = readU32(buf.data());
+  const std::uint32_t sec = readU32(buf.data() + 4);
+  const std::uint32_t nsec = readU32(buf.data() + 8);
+  h.stamp = fromSecNsec(sec, nsec);
+  h.stamp_is_zero = sec == 0 && nsec == 0;
+  const std::uint32_t len = readU32(buf.data() + 12);
+  if (len > size - 16) return std::nullopt;
+  h.frame_id.assign(reinterpret_cast<const char*>(buf.data() + 16), len);
+  return h;
+}
+
+CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg) {
+  CloudBuffer c;
+  c.fields.reserve(msg.fields.size());
+  for (const auto& f : msg.fields) c.fields.push_back({f.name, f.offset, f.datatype, f.count});
+  c.width = msg.width;
+  c.height = msg.height;
+  c.point_step = msg.point_step;
+  c.row_step = msg.row_step;
+  c.is_bigendian = msg.is_bigendian != 0;
+  c.data = msg.data.data();
+  c.size = msg.data.size();
+  return c;
+}
+
+sensor_msgs::PointCloud2::ConstPtr firstCloud(rosbag::Bag& bag, const std::string& path,
+                                              const std::string& topic) {
+  rosbag::View view(bag, rosbag::TopicQuery(topic));
+  for (const rosbag::MessageInstance& m : view) {
+    sensor_msgs::PointCloud2::ConstPtr msg;
+    try {
+      msg = m.instantiate<sensor_msgs::PointCloud2>();
+    } catch (const std::exception& e) {
+      throw std::runtime_error(
+          fmt::format("bag {}: topic {}: cannot deserialize the first message: {}", path, topic, e.what()));
+    }
+    if (!msg) {
+      throw std::runtime_error(
+          fmt::format("bag {}: topic {}: type {} is not {}", path, topic, m.getDataType(), kCloudType));
+    }
+    return msg;
+  }
+  return nullptr;
+}
+
+}  // namespace mrio::detail

@@ -1,0 +1,52 @@
+#pragma once
+// Private helpers shared by the bag inventory, reader and writer (ROS types stay in drivers/rosbag).
+#include <ros/time.h>
+#include <rosbag/bag.h>
+#include <rosbag/message_instance.h>
+#include <sensor_msgs/PointCloud2.h>
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "mrio/core/time.h"
+#include "pointcloud_decode.h"
+
+namespace mrio::detail {
+
+inline constexpr const char* kImuType = "sensor_msgs/Imu";
+inline constexpr const char* kCloudType = "sensor_msgs/PointCloud2";
+inline constexpr const char* kHeaderType = "std_msgs/Header";
+inline constexpr const char* kPoseStampedType = "geometry_msgs/PoseStamped";
+inline constexpr const char* kOdometryType = "nav_msgs/Odometry";
+inline constexpr const char* kTfType = "tf2_msgs/TFMessage";
+inline constexpr const char* kTfStaticTopic = "/tf_static";
+
+inline Timestamp fromRosTime(const ros::Time& t) { return fromSecNsec(t.sec, t.nsec); }
+
+/// Throws std::runtime_error for stamps ros::Time cannot hold (negative or beyond 2106).
+ros::Time toRosTime(Timestamp t, const std::string& what);
+
+/// Opens `path` for reading; throws std::runtime_error naming the file.
+std::unique_ptr<rosbag::Bag> openBagForReading(const std::string& path);
+
+/// The std_msgs/Header that starts a message, read from its serialized bytes so that any
+/// stamped type works (nullopt when the type has no leading header or the bytes are short).
+struct RawHeader {
+  std::uint32_t seq = 0;
+  Timestamp stamp = 0;
+  bool stamp_is_zero = false;
+  std::string frame_id;
+};
+std::optional<RawHeader> readLeadingHeader(const rosbag::MessageInstance& m);
+
+/// Borrows `msg.data`: the buffer lives as long as `msg`.
+CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg);
+
+/// The first message on `topic` (null when there is none). Throws naming the file and topic
+/// when it does not deserialize as a PointCloud2.
+sensor_msgs::PointCloud2::ConstPtr firstCloud(rosbag::Bag& bag, const std::string& path,
+                                              const std::string& topic);
+
+}  // namespace mrio::detail

@@ -1,0 +1,644 @@
+// Small bags written with BagWriter (or raw rosbag for malformed messages) and read back.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <rosbag/bag.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <random>
+
+#include "mrio/drivers/bag_reader.h"
+#include "mrio/drivers/bag_writer.h"
+
+namespace mrio {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::AllOf;
+using ::testing::Contains;
+using ::testing::HasSubstr;
+
+class TempDir {
+ public:
+  TempDir() {
+    static std::atomic<int> counter{0};
+    path_ = fs::temp_directory_path() /
+            ("mrio_test_drivers_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  fs::path path_;
+};
+
+Timestamp sec(double s) { return fromSeconds(s); }
+
+Timestamp stampOf(const BagMessage& m) {
+  if (const auto* imu = std::get_if<ImuSample>(&m)) return imu->t;
+  if (const auto* scan = std::get_if<RadarScan>(&m)) return scan->t;
+  return std::get<GroundTruthPose>(m).pose.t;
+}
+
+std::vector<BagMessage> readAll(const std::string& path, const BagInputConfig& config,
+                                RunStats* stats = nullptr) {
+  BagReader reader(path, config);
+  std::vector<BagMessage> out;
+  BagMessage m;
+  while (reader.next(&m)) out.push_back(m);
+  if (stats) *stats = reader.stats();
+  return out;
+}
+
+template <typename T>
+std::vector<T> only(const std::vector<BagMessage>& messages) {
+  std::vector<T> out;
+  for (const BagMessage& m : messages) {
+    if (const auto* v = std::get_if<T>(&m)) out.push_back(*v);
+  }
+  return out;
+}
+
+bool monotonic(const std::vector<BagMessage>& messages) {
+  for (std::size_t i = 1; i < messages.size(); ++i) {
+    if (stampOf(messages[i]) < stampOf(messages[i - 1])) return false;
+  }
+  return true;
+}
+
+std::vector<RadarPoint> makePoints(int n, int scan) {
+  std::vector<RadarPoint> pts;
+  for (int k = 0; k < n; ++k) {
+    RadarPoint p;
+    p.p_r = {1.0 + k, -0.5 * k, 0.25 + scan};
+    p.doppler = 0.1 * (k - n / 2) + 0.01 * scan;  // not exact in float32
+    p.intensity = 10.0 + k;
+    pts.push_back(p);
+  }
+  return pts;
+}
+
+ImuSample imuAt(Timestamp t) {
+  ImuSample s;
+  s.t = t;
+  s.accel_i = {0.1, -0.2, 9.8};
+  s.gyro_i = {0.01, 0.02, -0.03};
+  return s;
+}
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// ---------- layouts ----------
+
+struct LayoutCase {
+  const char* name;
+  CloudLayout layout;
+};
+
+TEST(BagRoundTrip, CloudLayoutsDecodeToTheWrittenPoints) {
+  std::vector<LayoutCase> cases;
+  cases.push_back({"default", {}});
+  CloudLayout l;
+  l.doppler_as_float64 = true;
+  cases.push_back({"float64 doppler", l});
+  l = {};
+  l.doppler_field = "doppler";
+  cases.push_back({"field named doppler", l});
+  l = {};
+  l.intensity_field = "";
+  cases.push_back({"no intensity", l});
+  l = {};
+  l.point_step = 40;
+  cases.push_back({"point_step 40", l});
+  l = {};
+  l.big_endian = true;
+  cases.push_back({"big-endian", l});
+  l = {};
+  l.big_endian = true;
+  l.doppler_as_float64 = true;
+  l.doppler_field = "v_doppler_mps";
+  l.intensity_field = "snr";
+  l.point_step = 48;
+  cases.push_back({"big-endian float64 v_doppler_mps snr step 48", l});
+
+  for (const LayoutCase& c : cases) {
+    SCOPED_TRACE(c.name);
+    TempDir dir;
+    const std::string path = dir.file("layout.bag");
+    {
+      BagWriter w(path);
+      for (int i = 0; i < 20; ++i) w.writeImu("/imu", "imu_link", imuAt(sec(100.0 + 0.01 * i)), i);
+      for (int s = 0; s < 3; ++s)
+        w.writeCloud("/radar", "radar", sec(100.02 + 0.05 * s), makePoints(5 + s, s), c.layout, s);
+      w.close();
+    }
+    std::vector<std::string> notes;
+    const BagInputConfig cfg = resolveInput(inspectBag(path), {}, &notes);
+    ASSERT_EQ(cfg.radars.size(), 1u);
+    EXPECT_EQ(cfg.radars[0].doppler_field, c.layout.doppler_field);
+    RunStats stats;
+    const auto scans = only<RadarScan>(readAll(path, cfg, &stats));
+    ASSERT_EQ(scans.size(), 3u);
+    for (int s = 0; s < 3; ++s) {
+      const auto expected = makePoints(5 + s, s);
+      EXPECT_EQ(scans[s].t, sec(100.02 + 0.05 * s));
+      EXPECT_EQ(scans[s].radar_id, 0);
+      ASSERT_EQ(scans[s].points.size(), expected.size());
+      for (std::size_t k = 0; k < expected.size(); ++k) {
+        const RadarPoint& got = scans[s].points[k];
+        EXPECT_EQ(got.p_r.x(), static_cast<double>(static_cast<float>(expected[k].p_r.x())));
+        EXPECT_EQ(got.p_r.y(), static_cast<double>(static_cast<float>(expected[k].p_r.y())));
+        EXPECT_EQ(got.p_r.z(), static_cast<double>(static_cast<float>(expected[k].p_r.z())));
+        const double doppler = c.layout.doppler_as_float64
+                                   ? expected[k].doppler
+                                   : static_cast<double>(static_cast<float>(expected[k].doppler));
+        EXPECT_EQ(got.doppler, doppler);
+        EXPECT_EQ(got.intensity, c.layout.intensity_field.empty() ? 0.0 : expected[k].intensity);
+      }
+    }
+    EXPECT_EQ(stats.counter("radar0/scans"), 3);
+    EXPECT_EQ(stats.counter("radar0/points"), 5 + 6 + 7);
+    EXPECT_EQ(stats.counter("imu"), 20);
+  }
+}
+
+// ---------- triggers ----------
+
+// Clouds stamped 0 whose time comes from a std_msgs/Header trigger with the same seq; even
+// scans are recorded after their trigger, odd ones before it.
+void writeTriggeredBag(const std::string& path, bool second_header_topic = false) {
+  BagWriter w(path);
+  for (int i = 0; i < 200; ++i) w.writeImu("/imu", "base_link", imuAt(sec(1000.0 + 0.01 * i)), i);
+  for (int i = 0; i < 10; ++i) {
+    const double ti = 1000.05 + 0.1 * i;
+    const std::uint32_t seq = 100 + i;
+    w.setRecordTimeOffset(sec(0.02));
+    w.writeHeader("/trigger", "PB4", sec(ti), seq);
+    const double cloud_record = i % 2 == 0 ? ti + 0.06 : ti - 0.03;
+    w.setRecordTimeOffset(sec(cloud_record));  // stamp is 0: record time = offset
+    w.writeCloud("/radar", "", 0, makePoints(i + 1, i), {}, seq);
+  }
+  w.setRecordTimeOffset(sec(1001.5));
+  w.writeCloud("/radar", "", 0, makePoints(3, 0), {}, 500);  // no trigger
+  w.setRecordTimeOffset(0);
+  w.writeHeader("/trigger", "PB4", sec(1001.6), 600);  // no cloud
+  if (second_header_topic) w.writeHeader("/other_trigger", "PB5", sec(1001.7), 1);
+  w.close();
+}
+
+TEST(BagRoundTrip, TriggerStampsPairBySeqOnEitherSide) {
+  TempDir dir;
+  const std::string path = dir.file("trigger.bag");
+  writeTriggeredBag(path);
+  BagInputConfig cfg;
+  cfg.imu_topic = "/imu";
+  cfg.radars.push_back({"/radar", "/trigger", "", ""});
+  RunStats stats;
+  const auto messages = readAll(path, cfg, &stats);
+  EXPECT_TRUE(monotonic(messages));
+  const auto scans = only<RadarScan>(messages);
+  ASSERT_EQ(scans.size(), 10u);
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_EQ(scans[i].t, sec(1000.05 + 0.1 * i)) << i;
+    EXPECT_EQ(scans[i].points.size(), static_cast<std::size_t>(i + 1)) << i;
+  }
+  EXPECT_EQ(only<ImuSample>(messages).size(), 200u);
+  EXPECT_EQ(stats.counter("radar0/scans"), 10);
+  EXPECT_EQ(stats.counter("radar0/unpaired_scans"), 1);
+  EXPECT_EQ(stats.counter("radar0/unpaired_triggers"), 1);
+  EXPECT_EQ(stats.counter("radar0/late_dropped"), 0);
+  EXPECT_EQ(stats.counter("imu/late_dropped"), 0);
+}
+
+TEST(BagRoundTrip, ZeroConfigFindsTheTriggerOfStampZeroClouds) {
+  TempDir dir;
+  const std::string path = dir.file("trigger.bag");
+  writeTriggeredBag(path);
+  std::vector<std::string> notes;
+  const BagInputConfig cfg = resolveInput(inspectBag(path), {}, &notes);
+  ASSERT_EQ(cfg.radars.size(), 1u);
+  EXPECT_EQ(cfg.radars[0].trigger_topic, "/trigger");
+  EXPECT_THAT(notes, Contains(AllOf(HasSubstr("radar0 trigger: /trigger"), HasSubstr("same seq"))));
+  EXPECT_EQ(only<RadarScan>(readAll(path, cfg)).size(), 10u);
+
+  // Two Header topics: ambiguous, the error lists both.
+  const std::string path2 = dir.file("trigger2.bag");
+  writeTriggeredBag(path2, true);
+  const std::string err = errorOf([&] { resolveInput(inspectBag(path2), {}, nullptr); });
+  EXPECT_THAT(err, AllOf(HasSubstr(path2), HasSubstr("/radar"), HasSubstr("header.stamp 0"),
+                         HasSubstr("/trigger"), HasSubstr("/other_trigger")));
+}
+
+// ---------- ordering ----------
+
+TEST(BagRoundTrip, HeaderTimeOrderDespiteShuffledRecordTimes) {
+  TempDir dir;
+  const std::string path = dir.file("shuffled.bag");
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> jitter(-0.2, 0.2);
+  int n_imu = 0, n_scan = 0, n_gt = 0;
+  {
+    BagWriter w(path);
+    const double offset = 1e5;  // record clock far from the header clock, as in the shared bag
+    for (int i = 0; i < 1000; ++i) {
+      const double t = 50.0 + 0.005 * i;
+      w.setRecordTimeOffset(sec(offset + jitter(rng)));
+      w.writeImu("/imu", "imu", imuAt(sec(t)), i);
+      ++n_imu;
+      if (i % 20 == 3) {
+        w.setRecordTimeOffset(sec(offset + jitter(rng)));
+        w.writeCloud("/radar", "radar", sec(t + 0.001), makePoints(4, i), {}, i);
+        ++n_scan;
+      }
+      if (i % 10 == 7) {
+        w.setRecordTimeOffset(sec(offset + jitter(rng)));
+        Pose3 T;
+        T.p = {0.01 * i, 0.0, 0.0};
+        w.writePose("/gt", "map", sec(t + 0.002), T);
+        ++n_gt;
+      }
+    }
+    w.close();
+  }
+  BagInputConfig cfg;
+  cfg.imu_topic = "/imu";
+  cfg.radars.push_back({"/radar", "", "", ""});
+  cfg.ground_truth_topic = "/gt";
+  cfg.reorder_window_s = 0.5;
+  RunStats stats;
+  BagReader reader(path, cfg);
+  std::vector<BagMessage> messages;
+  BagMessage m;
+  while (reader.next(&m)) messages.push_back(m);
+  stats = reader.stats();
+  EXPECT_TRUE(monotonic(messages));
+  EXPECT_EQ(only<ImuSample>(messages).size(), static_cast<std::size_t>(n_imu));
+  EXPECT_EQ(only<RadarScan>(messages).size(), static_cast<std::size_t>(n_scan));
+  EXPECT_EQ(only<GroundTruthPose>(messages).size(), static_cast<std::size_t>(n_gt));
+  EXPECT_EQ(stats.counter("ground_truth"), n_gt);
+  EXPECT_NEAR(reader.durationSeconds(), 0.005 * 999, 0.01);
+  // Streaming: about (window + disorder) * rate messages are buffered, not the whole bag.
+  EXPECT_GT(stats.counter("reorder_buffer_peak"), 50);
+  EXPECT_LT(stats.counter("reorder_buffer_peak"), 300);
+
+  // Without a reorder window the disorder cannot be absorbed: late messages are dropped and
+  // counted, and the output stays ordered.
+  cfg.reorder_window_s = 0.0;
+  const auto strict = readAll(path, cfg, &stats);
+  EXPECT_TRUE(monotonic(strict));
+  EXPECT_GT(stats.counter("imu/late_dropped"), 0);
+  EXPECT_EQ(static_cast<std::int64_t>(strict.size()) + stats.counter("imu/late_dropped") +
+                stats.counter("radar0/late_dropped") + stats.counter("ground_truth/late_dropped"),
+            n_imu + n_scan + n_gt);
+}
+
+// ---------- tf_static ----------
+
+bool near(const Pose3& a, const Pose3& b) {
+  return (a.p - b.p).norm() < 1e-9 && a.q.angularDistance(b.q) < 1e-9;
+}
+
+TEST(BagInventory, TfStaticChainsInEitherDirection) {
+  TempDir dir;
+  const std::string path = dir.file("tf.bag");
+  Pose3 T_bm, T_mr, T_bi;
+  T_bm.q = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
+  T_bm.p = {0.5, 0.1, 0.2};
+  T_mr.q = Eigen::Quaterniond(Eigen::AngleAxisd(-0.2, Eigen::Vector3d::UnitY()));
+  T_mr.p = {0.05, 0.0, 0.03};
+  T_bi.p = {0.0, 0.0, 0.1};
+  {
+    BagWriter w(path);
+    w.writeTfStatic(sec(10.0), {{"base_link", "mount"}}, {T_bm});
+    w.writeTfStatic(sec(10.0), {{"mount", "radar"}, {"/base_link", "imu_link"}}, {T_mr, T_bi});
+    w.writeImu("/imu", "imu_link", imuAt(sec(10.0)));
+    w.close();
+  }
+  const BagInventory inv = inspectBag(path);
+  ASSERT_EQ(inv.tf_static.size(), 3u);
+  ASSERT_NE(inv.find("/tf_static"), nullptr);
+  EXPECT_EQ(inv.find("/tf_static")->message_count, 2u);
+  EXPECT_EQ(inv.find("/tf_static")->datatype, "tf2_msgs/TFMessage");
+
+  const auto T_br = lookupStatic(inv, "base_link", "radar");
+  ASSERT_TRUE(T_br);
+  EXPECT_TRUE(near(*T_br, T_bm * T_mr));
+  const auto T_rb = lookupStatic(inv, "radar", "base_link");
+  ASSERT_TRUE(T_rb);
+  EXPECT_TRUE(near(*T_rb, (T_bm * T_mr).inverse()));
+  const auto T_ir = lookupStatic(inv, "imu_link", "/radar");
+  ASSERT_TRUE(T_ir);
+  EXPECT_TRUE(near(*T_ir, T_bi.inverse() * T_bm * T_mr));
+  const auto T_bb = lookupStatic(inv, "base_link", "base_link");
+  ASSERT_TRUE(T_bb);
+  EXPECT_TRUE(near(*T_bb, Pose3{}));
+  EXPECT_FALSE(lookupStatic(inv, "base_link", "camera"));
+}
+
+// ---------- discovery ----------
+
+TEST(BagInventory, ZeroConfigDiscoveryFindsImuRadarsAndGroundTruth) {
+  TempDir dir;
+  const std::string path = dir.file("discovery.bag");
+  {
+    BagWriter w(path);
+    CloudLayout named_doppler;
+    named_doppler.doppler_field = "doppler";
+    CloudLayout no_doppler;
+    no_doppler.doppler_field = "range";  // a lidar-like cloud: no Doppler field
+    for (int i = 0; i < 5; ++i) {
+      const double t = 20.0 + 0.1 * i;
+      w.writeImu("/imu", "imu_link", imuAt(sec(t)), i);
+      w.writeCloud("/radar_a", "radar_a", sec(t + 0.01), makePoints(3, i), {}, i);
+      w.writeCloud("/radar_b", "radar_b", sec(t + 0.02), makePoints(4, i), named_doppler, i);
+      w.writeCloud("/lidar", "lidar", sec(t + 0.03), makePoints(6, i), no_doppler, i);
+      Pose3 T;
+      w.writePose("/gt", "map", sec(t + 0.04), T);
+    }
+    w.close();
+  }
+  const BagInventory inv = inspectBag(path);
+  ASSERT_EQ(inv.topics.size(), 5u);
+  ASSERT_NE(inv.find("/imu"), nullptr);
+  EXPECT_EQ(inv.find("/imu")->datatype, "sensor_msgs/Imu");
+  EXPECT_EQ(inv.find("/imu")->message_count, 5u);
+  EXPECT_EQ(inv.find("/imu")->frame_id, "imu_link");
+  EXPECT_EQ(inv.find("/radar_b")->frame_id, "radar_b");
+  EXPECT_EQ(inv.find("/gt")->frame_id, "map");
+  EXPECT_EQ(inv.find("/nope"), nullptr);
+
+  std::vector<std::string> notes;
+  BagInputConfig in;
+  in.ground_truth_topic = "auto";
+  const BagInputConfig cfg = resolveInput(inv, in, &notes);
+  EXPECT_EQ(cfg.imu_topic, "/imu");
+  ASSERT_EQ(cfg.radars.size(), 2u);
+  EXPECT_EQ(cfg.radars[0].topic, "/radar_a");
+  EXPECT_EQ(cfg.radars[0].doppler_field, "velocity");
+  EXPECT_EQ(cfg.radars[0].trigger_topic, "");
+  EXPECT_EQ(cfg.radars[1].topic, "/radar_b");
+  EXPECT_EQ(cfg.radars[1].doppler_field, "doppler");
+  EXPECT_EQ(cfg.ground_truth_topic, "/gt");
+  EXPECT_THAT(notes, Contains("imu: /imu (sensor_msgs/Imu, 5 msgs, frame imu_link)"));
+  EXPECT_THAT(notes, Contains(AllOf(HasSubstr("skipped cloud topic /lidar"), HasSubstr("no Doppler field"),
+                                    HasSubstr("x, y, z, intensity, range"))));
+  EXPECT_THAT(notes, Contains(AllOf(HasSubstr("radar1: /radar_b"), HasSubstr("'doppler'"))));
+  EXPECT_THAT(notes, Contains(HasSubstr("ground truth: /gt (geometry_msgs/PoseStamped, 5 msgs")));
+
+  RunStats stats;
+  const auto messages = readAll(path, cfg, &stats);
+  EXPECT_TRUE(monotonic(messages));
+  const auto scans = only<RadarScan>(messages);
+  ASSERT_EQ(scans.size(), 10u);
+  for (const RadarScan& s : scans) EXPECT_EQ(s.points.size(), s.radar_id == 0 ? 3u : 4u);
+  EXPECT_EQ(stats.counter("radar0/scans"), 5);
+  EXPECT_EQ(stats.counter("radar1/scans"), 5);
+  EXPECT_EQ(stats.counter("ground_truth"), 5);
+
+  // ground_truth "auto" without any pose topic resolves to none, with a note.
+  const std::string path2 = dir.file("no_gt.bag");
+  {
+    BagWriter w(path2);
+    w.writeImu("/imu", "imu_link", imuAt(sec(1.0)));
+    w.writeCloud("/radar", "r", sec(1.0), makePoints(2, 0));
+  }
+  notes.clear();
+  const BagInputConfig cfg2 = resolveInput(inspectBag(path2), in, &notes);
+  EXPECT_EQ(cfg2.ground_truth_topic, "");
+  EXPECT_THAT(notes, Contains(HasSubstr("ground truth: none")));
+}
+
+TEST(BagInventory, AmbiguousOrMissingImuNamesTheCandidates) {
+  TempDir dir;
+  const std::string path = dir.file("two_imus.bag");
+  {
+    BagWriter w(path);
+    w.writeImu("/imu_a", "a", imuAt(sec(1.0)));
+    w.writeImu("/imu_b", "b", imuAt(sec(1.0)));
+    w.writeCloud("/radar", "r", sec(1.0), makePoints(2, 0));
+  }
+  const BagInventory inv = inspectBag(path);
+  EXPECT_THAT(errorOf([&] { resolveInput(inv, {}, nullptr); }),
+              AllOf(HasSubstr(path), HasSubstr("/imu_a"), HasSubstr("/imu_b"), HasSubstr("imu_topic")));
+  BagInputConfig cfg;
+  cfg.imu_topic = "/imu_c";
+  EXPECT_THAT(errorOf([&] { resolveInput(inv, cfg, nullptr); }), AllOf(HasSubstr(path), HasSubstr("/imu_c")));
+  cfg.imu_topic = "/radar";
+  EXPECT_THAT(errorOf([&] { resolveInput(inv, cfg, nullptr); }),
+              AllOf(HasSubstr("/radar"), HasSubstr("sensor_msgs/PointCloud2"),
+                    HasSubstr("expected sensor_msgs/Imu")));
+
+  const std::string path2 = dir.file("no_imu.bag");
+  {
+    BagWriter w(path2);
+    w.writeCloud("/radar", "r", sec(1.0), makePoints(2, 0));
+  }
+  EXPECT_THAT(errorOf([&] { resolveInput(inspectBag(path2), {}, nullptr); }),
+              AllOf(HasSubstr(path2), HasSubstr("0 sensor_msgs/Imu topics")));
+}
+
+TEST(BagInventory, ConfiguredCloudWithoutDopplerFieldIsAnError) {
+  TempDir dir;
+  const std::string path = dir.file("lidar.bag");
+  {
+    BagWriter w(path);
+    CloudLayout no_doppler;
+    no_doppler.doppler_field = "range";
+    CloudLayout named;
+    named.doppler_field = "doppler";
+    w.writeImu("/imu", "imu", imuAt(sec(1.0)));
+    w.writeCloud("/lidar", "lidar", sec(1.0), makePoints(2, 0), no_doppler);
+    w.writeCloud("/radar_b", "radar_b", sec(1.0), makePoints(2, 0), named);
+  }
+  const BagInventory inv = inspectBag(path);
+  BagInputConfig cfg;
+  cfg.radars.push_back({"/lidar", "", "", ""});
+  EXPECT_THAT(errorOf([&] { resolveInput(inv, cfg, nullptr); }),
+              AllOf(HasSubstr(path), HasSubstr("topic /lidar"), HasSubstr("velocity, doppler, v_doppler_mps"),
+                    HasSubstr("fields present: x, y, z, intensity, range")));
+  cfg.radars = {{"/radar_b", "", "velocity", ""}};
+  EXPECT_THAT(
+      errorOf([&] { resolveInput(inv, cfg, nullptr); }),
+      AllOf(HasSubstr("topic /radar_b"), HasSubstr("'velocity'"), HasSubstr("x, y, z, intensity, doppler")));
+  // Zero-config with only a Doppler-less cloud: nothing to use.
+  const std::string path2 = dir.file("lidar_only.bag");
+  {
+    BagWriter w(path2);
+    CloudLayout no_doppler;
+    no_doppler.doppler_field = "range";
+    w.writeImu("/imu", "imu", imuAt(sec(1.0)));
+    w.writeCloud("/lidar", "lidar", sec(1.0), makePoints(2, 0), no_doppler);
+  }
+  EXPECT_THAT(errorOf([&] { resolveInput(inspectBag(path2), {}, nullptr); }),
+              AllOf(HasSubstr(path2), HasSubstr("no sensor_msgs/PointCloud2 topic with a Doppler field")));
+}
+
+// ---------- malformed input ----------
+
+sensor_msgs::PointCloud2 tiCloud(double stamp, std::uint32_t width) {
+  sensor_msgs::PointCloud2 msg;
+  msg.header.stamp = ros::Time(stamp);
+  msg.header.frame_id = "radar";
+  const char* names[] = {"x", "y", "z", "intensity", "velocity"};
+  const std::uint32_t offsets[] = {0, 4, 8, 16, 20};
+  for (int i = 0; i < 5; ++i) {
+    sensor_msgs::PointField f;
+    f.name = names[i];
+    f.offset = offsets[i];
+    f.datatype = sensor_msgs::PointField::FLOAT32;
+    f.count = 1;
+    msg.fields.push_back(f);
+  }
+  msg.height = 1;
+  msg.width = width;
+  msg.point_step = 32;
+  msg.row_step = 32 * width;
+  msg.data.assign(msg.row_step, 0);
+  return msg;
+}
+
+TEST(BagReader, MalformedCloudsNameTopicFieldAndTime) {
+  TempDir dir;
+  const std::string short_path = dir.file("short.bag");
+  const std::string field_path = dir.file("field.bag");
+  {
+    rosbag::Bag bag(short_path, rosbag::bagmode::Write);
+    bag.write("/bad", ros::Time(12.0), tiCloud(12.0, 4));
+    sensor_msgs::PointCloud2 msg = tiCloud(12.5, 4);
+    msg.data.resize(100);  // shorter than width * point_step
+    bag.write("/bad", ros::Time(12.5), msg);
+  }
+  {
+    rosbag::Bag bag(field_path, rosbag::bagmode::Write);
+    sensor_msgs::PointCloud2 msg = tiCloud(7.25, 2);
+    msg.fields[4].offset = 30;
+    bag.write("/bad", ros::Time(7.25), msg);
+  }
+  BagInputConfig cfg;
+  cfg.radars.push_back({"/bad", "", "", ""});
+  {
+    // The error surfaces when the bad message is read, which may be before earlier, buffered
+    // messages come out.
+    BagReader reader(short_path, cfg);
+    BagMessage m;
+    EXPECT_THAT(errorOf([&] {
+                  while (reader.next(&m)) {
+                  }
+                }),
+                AllOf(HasSubstr(short_path), HasSubstr("topic /bad"), HasSubstr("data size 100"),
+                      HasSubstr("t=12.500000000")));
+  }
+  BagReader reader(field_path, cfg);
+  BagMessage m;
+  EXPECT_EQ(
+      errorOf([&] { reader.next(&m); }),
+      "bag " + field_path +
+          ": topic /bad: field 'velocity' at offset 30 (FLOAT32) exceeds point_step 32 at t=7.250000000");
+}
+
+TEST(BagInventory, MissingOrInvalidFilesNameTheFile) {
+  TempDir dir;
+  const std::string missing = dir.file("missing.bag");
+  EXPECT_THAT(errorOf([&] { inspectBag(missing); }), AllOf(HasSubstr(missing), HasSubstr("no such file")));
+  const std::string text = dir.file("text.bag");
+  std::ofstream(text) << "this is not a bag\n";
+  EXPECT_THAT(errorOf([&] { inspectBag(text); }), HasSubstr(text));
+  EXPECT_THAT(errorOf([&] { BagReader reader(text, {}); }), HasSubstr(text));
+  const std::string truncated = dir.file("truncated.bag");
+  {
+    BagWriter w(dir.file("full.bag"));
+    for (int i = 0; i < 100; ++i) w.writeImu("/imu", "imu", imuAt(sec(1.0 + 0.01 * i)));
+  }
+  fs::copy_file(dir.file("full.bag"), truncated);
+  fs::resize_file(truncated, fs::file_size(truncated) / 2);
+  EXPECT_THAT(errorOf([&] {
+                const BagInventory inv = inspectBag(truncated);
+                readAll(truncated, resolveInput(inv, {}, nullptr));
+              }),
+              HasSubstr(truncated));
+  EXPECT_THAT(errorOf([&] { BagWriter w(dir.file("no_such_dir/out.bag")); }),
+              HasSubstr("no_such_dir/out.bag"));
+}
+
+TEST(BagReader, MissingConfiguredTopicIsAnError) {
+  TempDir dir;
+  const std::string path = dir.file("imu.bag");
+  {
+    BagWriter w(path);
+    w.writeImu("/imu", "imu", imuAt(sec(1.0)));
+  }
+  BagInputConfig cfg;
+  cfg.imu_topic = "/imu";
+  cfg.radars.push_back({"/radar", "", "", ""});
+  EXPECT_THAT(errorOf([&] { BagReader reader(path, cfg); }), AllOf(HasSubstr(path), HasSubstr("/radar")));
+  cfg.radars.clear();
+  cfg.ground_truth_topic = "auto";
+  EXPECT_THAT(errorOf([&] { BagReader reader(path, cfg); }), HasSubstr("resolveInput"));
+}
+
+// ---------- message contents ----------
+
+TEST(BagReader, ImuOrientationGroundTruthAndNanPoints) {
+  TempDir dir;
+  const std::string path = dir.file("contents.bag");
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
+  Pose3 T_gt;
+  T_gt.q = Eigen::Quaterniond(Eigen::AngleAxisd(-1.1, Eigen::Vector3d::UnitZ()));
+  T_gt.p = {3.0, -4.0, 0.5};
+  {
+    BagWriter w(path);
+    ImuSample with = imuAt(sec(5.0));
+    with.has_orientation = true;
+    with.q_wi = q;
+    w.writeImu("/imu", "imu", with, 1);
+    w.writeImu("/imu", "imu", imuAt(sec(5.01)), 2);
+    w.writeOdometry("/odom", "odom", "base_link", sec(5.02), T_gt);
+    auto pts = makePoints(4, 0);
+    pts[1].p_r.x() = std::numeric_limits<double>::quiet_NaN();
+    pts[2].doppler = std::numeric_limits<double>::infinity();
+    w.writeCloud("/radar", "radar", sec(5.03), pts);
+  }
+  BagInputConfig in;
+  in.ground_truth_topic = "auto";
+  const BagInputConfig cfg = resolveInput(inspectBag(path), in, nullptr);
+  EXPECT_EQ(cfg.ground_truth_topic, "/odom");
+  RunStats stats;
+  const auto messages = readAll(path, cfg, &stats);
+  const auto imu = only<ImuSample>(messages);
+  ASSERT_EQ(imu.size(), 2u);
+  EXPECT_TRUE(imu[0].has_orientation);
+  EXPECT_LT(imu[0].q_wi.angularDistance(q), 1e-12);
+  EXPECT_FALSE(imu[1].has_orientation);
+  EXPECT_EQ(imu[1].accel_i, Eigen::Vector3d(0.1, -0.2, 9.8));
+  EXPECT_EQ(imu[1].gyro_i, Eigen::Vector3d(0.01, 0.02, -0.03));
+  const auto gt = only<GroundTruthPose>(messages);
+  ASSERT_EQ(gt.size(), 1u);
+  EXPECT_EQ(gt[0].pose.t, sec(5.02));
+  EXPECT_TRUE(near(gt[0].pose.T_wb, T_gt));
+  const auto scans = only<RadarScan>(messages);
+  ASSERT_EQ(scans.size(), 1u);
+  EXPECT_EQ(scans[0].points.size(), 2u);
+  EXPECT_EQ(stats.counter("radar0/nan_points"), 2);
+  EXPECT_EQ(stats.counter("radar0/points"), 2);
+  EXPECT_EQ(stats.counter("imu"), 2);
+  EXPECT_EQ(stats.counter("ground_truth"), 1);
+}
+
+}  // namespace
+}  // namespace mrio
