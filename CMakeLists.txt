@@ -19,7 +19,7 @@ if(MRIO_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake)
 include(GNUInstallDirs)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -66,8 +66,8 @@ include(CMakePackageConfigHelpers)
 install(DIRECTORY core/include/ estimators/include/ drivers/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/mrio/config)
 install(EXPORT mrioTargets NAMESPACE mrio:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mrio)
-install(FILES cmake/FindMrioRos.cmake cmake/FindMrioPcl.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mrio)
-configure_package_config_file(cmake/mrioConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/mrioConfig.cmake
+install(FILES tools/cmake/FindMrioRos.cmake tools/cmake/FindMrioPcl.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mrio)
+configure_package_config_file(tools/cmake/mrioConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/mrioConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/mrio)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/mrioConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)

@@ -2,11 +2,11 @@
 # The whole MRIO test suite: dependencies, a Release build with the unit/end-to-end tests, the
 # installed package consumed from a separate project, and an ASan+UBSan build of the tests.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 ROOT=$(pwd)
 JOBS=${JOBS:-$(nproc)}
 export MRIO_SHARED_DIR=${MRIO_SHARED_DIR:-$ROOT/../shared}
-"$ROOT/scripts/install_deps.sh"
+"$ROOT/tools/scripts/install_deps.sh"
 
 echo "== Release build and tests"
 cmake -S "$ROOT" -B "$ROOT/build" -DCMAKE_BUILD_TYPE=Release >/dev/null
