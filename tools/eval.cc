@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "mrio/core/options_visitor.h"
 #include "mrio/core/so3.h"
 #include "mrio/core/trajectory.h"
 #include "mrio/core/trajectory_metrics.h"
@@ -28,35 +29,9 @@ struct EvalArgs {
   bool json = false;
 };
 
-std::string jsonString(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          out += fmt::format("\\u{:04x}", static_cast<unsigned>(c));
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
-
-// JSON has no NaN: undefined metrics (e.g. RTE on a short path) become null.
-std::string jsonNumber(double v) { return std::isfinite(v) ? fmt::format("{}", v) : "null"; }
+// JSON helpers from the core; jsonNumber writes null for NaN (e.g. RTE on a short path).
+using mrio::jsonEscape;
+using mrio::jsonNumber;
 
 // Table cell: fixed precision, "n/a" for undefined values.
 std::string cell(double v, int precision) {
@@ -85,7 +60,7 @@ void runClosedLoop(const EvalArgs& args, const mrio::Trajectory& est) {
   if (args.json) {
     fmt::print(
         "{{\n  \"mode\": \"closed_loop\",\n  \"est\": {},\n  \"n_poses\": {},\n  \"duration_s\": {},\n",
-        jsonString(args.est), r.n, jsonNumber(r.duration_s));
+        jsonEscape(args.est), r.n, jsonNumber(r.duration_s));
     fmt::print("  \"path_length_m\": {},\n  \"end_error_2d_m\": {},\n  \"end_error_3d_m\": {},\n",
                jsonNumber(r.path_length), jsonNumber(r.error_2d), jsonNumber(r.error_3d));
     fmt::print("  \"end_yaw_error_deg\": {},\n  \"end_error_pct_2d\": {},\n  \"end_error_pct_3d\": {}\n}}\n",
@@ -136,7 +111,7 @@ void runAgainstGroundTruth(const EvalArgs& args, const mrio::Trajectory& est, co
   const double a_yaw = mrio::yawOf(r.T_gt_est.q) * 180.0 / M_PI;
   if (args.json) {
     fmt::print("{{\n  \"mode\": \"ground_truth\",\n  \"est\": {},\n  \"gt\": {},\n  \"alignment\": \"{}\",\n",
-               jsonString(args.est), jsonString(args.gt), mrio::alignmentName(r.alignment));
+               jsonEscape(args.est), jsonEscape(args.gt), mrio::alignmentName(r.alignment));
     fmt::print(
         "  \"max_dt_s\": {},\n  \"n_est\": {},\n  \"n_gt\": {},\n  \"n_matched\": {},\n  \"duration_s\": "
         "{},\n",

@@ -18,18 +18,13 @@
 #include <stdexcept>
 
 #include "bag_common.h"
+#include "pointcloud_decode.h"
 
 namespace mrio {
 namespace {
 
+using detail::hostIsBigEndian;
 using detail::toRosTime;
-
-bool hostIsBigEndian() {
-  const std::uint16_t probe = 1;
-  std::uint8_t first = 0;
-  std::memcpy(&first, &probe, 1);
-  return first == 0;
-}
 
 template <typename T>
 void store(std::uint8_t* p, T value, bool swap) {

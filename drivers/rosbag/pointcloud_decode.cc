@@ -9,7 +9,6 @@
 #include <utility>
 
 namespace mrio::detail {
-namespace {
 
 bool hostIsBigEndian() {
   const std::uint16_t probe = 1;
@@ -17,6 +16,8 @@ bool hostIsBigEndian() {
   std::memcpy(&first, &probe, 1);
   return first == 0;
 }
+
+namespace {
 
 template <typename T>
 T load(const std::uint8_t* p, bool swap) {

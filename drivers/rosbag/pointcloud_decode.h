@@ -70,4 +70,7 @@ const CloudField* findDopplerField(const std::vector<CloudField>& fields, const 
 DecodedCloud decodePointCloud(const CloudBuffer& cloud, const CloudFieldNames& names,
                               const std::string& where, const std::string& when);
 
+/// Byte order of this machine (PointCloud2 data is swapped when it differs from is_bigendian).
+bool hostIsBigEndian();
+
 }  // namespace mrio::detail
