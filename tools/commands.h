@@ -6,4 +6,6 @@ namespace mrio {
 void registerRunCommand(CLI::App& app);
 void registerEvalCommand(CLI::App& app);
 void registerBenchCommand(CLI::App& app);
+void registerCompareCommand(CLI::App& app);
+void registerSimCommand(CLI::App& app);
 }  // namespace mrio

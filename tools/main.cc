@@ -10,7 +10,9 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   mrio::registerRunCommand(app);
   mrio::registerEvalCommand(app);
+  mrio::registerSimCommand(app);
   mrio::registerBenchCommand(app);
+  mrio::registerCompareCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -45,18 +45,35 @@ ros::Time toRosTime(Timestamp t, const std::string& what) {
                    static_cast<std::uint32_t>(t % 1'000'000'000LL));
 }
 
-std::unique_ptr<rosbag::Bag> openBagForReading(const std::string& path) {
+std::mutex& bagLifecycleMutex() {
+  static std::mutex m;
+  return m;
+}
+
+void BagDeleter::operator()(rosbag::Bag* bag) const {
+  std::lock_guard<std::mutex> lock(bagLifecycleMutex());
+  delete bag;  // NOLINT: owned through BagPtr, destroyed under the lock
+}
+
+BagPtr openBagForReading(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw std::runtime_error(fmt::format("bag {}: no such file", path));
   if (std::filesystem::is_directory(path, ec)) {
     throw std::runtime_error(fmt::format("bag {}: is a directory, not a ROS 1 bag", path));
   }
-  auto bag = std::make_unique<rosbag::Bag>();
-  try {
-    bag->open(path, rosbag::bagmode::Read);
-  } catch (const std::exception& e) {
-    throw std::runtime_error(fmt::format("bag {}: cannot open as a ROS 1 bag: {}", path, e.what()));
-  }
+  BagPtr bag;
+  std::string error;
+  {
+    std::lock_guard<std::mutex> lock(bagLifecycleMutex());
+    bag.reset(new rosbag::Bag());  // NOLINT: custom deleter takes the lock
+    try {
+      bag->open(path, rosbag::bagmode::Read);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }  // a failed bag is destroyed below, outside the lock its deleter takes
+  if (!error.empty())
+    throw std::runtime_error(fmt::format("bag {}: cannot open as a ROS 1 bag: {}", path, error));
   return bag;
 }
 

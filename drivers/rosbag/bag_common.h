@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 
@@ -29,7 +30,14 @@ inline Timestamp fromRosTime(const ros::Time& t) { return fromSecNsec(t.sec, t.n
 ros::Time toRosTime(Timestamp t, const std::string& what);
 
 /// Opens `path` for reading; throws std::runtime_error naming the file.
-std::unique_ptr<rosbag::Bag> openBagForReading(const std::string& path);
+/// rosbag creates and destroys its encryptor plugin through a class loader that is not thread
+/// safe: every bag is opened, closed and destroyed under this lock (parallel runs in one process).
+std::mutex& bagLifecycleMutex();
+struct BagDeleter {
+  void operator()(rosbag::Bag* bag) const;
+};
+using BagPtr = std::unique_ptr<rosbag::Bag, BagDeleter>;
+BagPtr openBagForReading(const std::string& path);
 
 /// The std_msgs/Header that starts a message, read from its serialized bytes so that any
 /// stamped type works (nullopt when the type has no leading header or the bytes are short).

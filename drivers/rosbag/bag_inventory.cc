@@ -92,7 +92,7 @@ const BagTopicInfo* BagInventory::find(const std::string& topic) const {
 }
 
 BagInventory inspectBag(const std::string& path) {
-  std::unique_ptr<rosbag::Bag> bag = detail::openBagForReading(path);
+  detail::BagPtr bag = detail::openBagForReading(path);
   BagInventory inv;
   inv.path = path;
   try {
@@ -195,7 +195,7 @@ BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config
     requireTopic(inventory, config.imu_topic, {kImuType}, "imu");
   }
 
-  std::unique_ptr<rosbag::Bag> bag;  // opened only when clouds must be looked at
+  detail::BagPtr bag;  // opened only when clouds must be looked at
   auto openBag = [&]() -> rosbag::Bag& {
     if (!bag) bag = detail::openBagForReading(path);
     return *bag;

@@ -64,7 +64,7 @@ struct BagReader::Impl {
   BagInputConfig config;
   Timestamp window = 0;
   Timestamp pair_window = 0;
-  std::unique_ptr<rosbag::Bag> bag;
+  detail::BagPtr bag;
   std::unique_ptr<rosbag::View> view;
   rosbag::View::iterator it;
   bool exhausted = false;

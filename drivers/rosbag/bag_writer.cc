@@ -61,7 +61,7 @@ geometry_msgs::Pose poseMsg(const Pose3& T) {
 
 struct BagWriter::Impl {
   std::string path;
-  rosbag::Bag bag;
+  detail::BagPtr bag;
   int tf_static_publishers = 0;
 
   std_msgs::Header header(const std::string& frame_id, Timestamp stamp, std::uint32_t seq) const {
@@ -78,7 +78,7 @@ struct BagWriter::Impl {
     // rosbag rejects record times below ros::TIME_MIN (1 ns).
     const ros::Time t = toRosTime(std::max<Timestamp>(record, 1), "bag " + path + ": record time");
     try {
-      bag.write(topic, t, msg, connection_header);
+      bag->write(topic, t, msg, connection_header);
     } catch (const ros::Exception& e) {
       throw std::runtime_error(fmt::format("bag {}: topic {}: cannot write: {}", path, topic, e.what()));
     }
@@ -87,10 +87,19 @@ struct BagWriter::Impl {
 
 BagWriter::BagWriter(const std::string& path) : impl_(std::make_unique<Impl>()) {
   impl_->path = path;
-  try {
-    impl_->bag.open(path, rosbag::bagmode::Write);
-  } catch (const ros::Exception& e) {
-    throw std::runtime_error(fmt::format("bag {}: cannot open for writing: {}", path, e.what()));
+  std::string error;
+  {
+    std::lock_guard<std::mutex> lock(detail::bagLifecycleMutex());
+    impl_->bag.reset(new rosbag::Bag());  // NOLINT: BagPtr's deleter takes the lock
+    try {
+      impl_->bag->open(path, rosbag::bagmode::Write);
+    } catch (const ros::Exception& e) {
+      error = e.what();
+    }
+  }
+  if (!error.empty()) {
+    impl_->bag.reset();
+    throw std::runtime_error(fmt::format("bag {}: cannot open for writing: {}", path, error));
   }
 }
 
@@ -234,9 +243,10 @@ void BagWriter::writeTfStatic(Timestamp stamp,
 }
 
 void BagWriter::close() {
-  if (!impl_ || !impl_->bag.isOpen()) return;
+  if (!impl_ || !impl_->bag || !impl_->bag->isOpen()) return;
+  std::lock_guard<std::mutex> lock(detail::bagLifecycleMutex());
   try {
-    impl_->bag.close();
+    impl_->bag->close();
   } catch (const ros::Exception& e) {
     throw std::runtime_error(fmt::format("bag {}: cannot close: {}", impl_->path, e.what()));
   }

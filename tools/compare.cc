@@ -1,0 +1,61 @@
+// `mrio compare BAG... [--estimators a,b,c] [--gt-topic T] [--out DIR]`
+#include "mrio/pipeline/compare.h"
+
+#include <fmt/format.h>
+
+#include <cstdlib>
+
+#include "commands.h"
+#include "mrio/estimators/factory/factory.h"
+
+namespace mrio {
+
+void registerCompareCommand(CLI::App& app) {
+  struct Args {
+    std::vector<std::string> bags;
+    std::string config, estimators, gt_topic = "auto", out = "mrio_compare", align = "origin";
+    int jobs = 0;
+    bool no_plots = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("compare",
+                                     "Run several estimators on several bags in parallel and tabulate "
+                                     "their errors (the paper's table)");
+  cmd->add_option("bags", args->bags, "ROS 1 bags")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--config,-c", args->config, "YAML config shared by all runs")->check(CLI::ExistingFile);
+  cmd->add_option(
+      "--estimators,-e", args->estimators,
+      "comma-separated (default: all: " + fmt::format("{}", fmt::join(availableEstimators(), ",")) + ")");
+  cmd->add_option("--gt-topic", args->gt_topic, "ground-truth topic; 'auto' = the only pose topic, '' = none")
+      ->capture_default_str();
+  cmd->add_option("--align", args->align, "alignment for absolute errors: origin, se2, se3")
+      ->capture_default_str();
+  cmd->add_option("--jobs,-j", args->jobs, "parallel runs (0: all cores)")->capture_default_str();
+  cmd->add_option("--out,-o", args->out, "output folder")->capture_default_str();
+  cmd->add_flag("--no-plots", args->no_plots, "skip the PNG plots");
+  cmd->callback([args]() {
+    CompareRequest req;
+    req.bags = args->bags;
+    req.estimators =
+        args->estimators.empty() ? availableEstimators() : CLI::detail::split(args->estimators, ',');
+    if (!args->config.empty()) req.config = loadRunConfig(args->config);
+    req.ground_truth_topic = args->gt_topic;
+    const auto align = parseAlignment(args->align);
+    if (!align) throw CLI::ValidationError("--align", "must be origin, se2 or se3");
+    req.alignment = *align;
+    req.out_dir = args->out;
+    req.jobs = args->jobs;
+    const std::vector<CompareRow> rows = compareRuns(req);
+    fmt::print("{}", formatCompareTables(rows));
+    if (!args->no_plots) {
+      std::vector<std::string> notes;
+      for (const std::string& png : plotComparison(rows, args->out, &notes)) fmt::print("plot: {}\n", png);
+      for (const std::string& n : notes) fmt::print(stderr, "{}\n", n);
+    }
+    fmt::print("runs in {}/<bag>/<estimator>/ (summary.json, trajectory.tum, ...)\n", args->out);
+    for (const CompareRow& r : rows)
+      if (!r.run.ok) std::exit(1);
+  });
+}
+
+}  // namespace mrio
