@@ -22,3 +22,5 @@ mrio_add_test_suite(test_estimators estimators mrio_estimators mrio_factory mrio
 mrio_add_test_suite(test_drivers drivers mrio_drivers mrio_ros::rosbag)
 mrio_add_test_suite(test_end_to_end end_to_end mrio_pipeline)
 add_subdirectory(fuzz)
+mrio_add_test_suite(test_sim sim mrio_sim mrio_drivers mrio_ros::rosbag)
+mrio_add_test_suite(test_pipeline pipeline mrio_pipeline)
