@@ -9,6 +9,8 @@ void visitOptions(OptionsVisitor& v, StandstillOptions& o) {
   v.field("gyro_std_max", o.gyro_std_max);
   v.field("accel_std_max", o.accel_std_max);
   v.field("moving_speed", o.moving_speed);
+  v.field("max_rate", o.max_rate);
+  v.field("max_rate_uncalibrated", o.max_rate_uncalibrated);
   v.field("radar_memory_s", o.radar_memory_s);
   v.field("init_static_s", o.init_static_s);
 }
@@ -17,6 +19,8 @@ std::string StandstillOptions::validate() const {
   if (!(window_s > 0.0)) return "standstill.window_s must be > 0";
   if (!(gyro_std_max > 0.0 && accel_std_max > 0.0)) return "standstill: std thresholds must be > 0";
   if (!(moving_speed > 0.0)) return "standstill.moving_speed must be > 0";
+  if (!(max_rate > 0.0 && max_rate_uncalibrated >= max_rate))
+    return "standstill: max_rate must be > 0 and <= max_rate_uncalibrated";
   if (radar_memory_s < 0.0 || init_static_s < 0.0) return "standstill: durations must be >= 0";
   return "";
 }
@@ -53,8 +57,9 @@ bool StandstillDetector::imuQuiet() const {
   const Eigen::Vector3d ma = sum_a_ / n_, mg = sum_g_ / n_;
   const Eigen::Vector3d va = (sum_a2_ / n_ - ma.cwiseAbs2()).cwiseMax(0.0);
   const Eigen::Vector3d vg = (sum_g2_ / n_ - mg.cwiseAbs2()).cwiseMax(0.0);
+  const double max_rate = b_g_calibrated_ ? options_.max_rate : options_.max_rate_uncalibrated;
   return va.maxCoeff() < options_.accel_std_max * options_.accel_std_max &&
-         vg.maxCoeff() < options_.gyro_std_max * options_.gyro_std_max;
+         vg.maxCoeff() < options_.gyro_std_max * options_.gyro_std_max && (mg - b_g_).norm() < max_rate;
 }
 
 bool StandstillDetector::radarSaysMoving(Timestamp t) const {

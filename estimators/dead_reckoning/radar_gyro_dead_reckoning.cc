@@ -32,6 +32,7 @@ RadarGyroDeadReckoning::RadarGyroDeadReckoning(const DeadReckoningOptions& optio
 void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
   const BodyImu imu = imu_frontend_.toBody(raw);
   if (last_imu_ && imu.t <= last_imu_->t) return;
+  standstill_.setGyroBias(b_g_, initialized_);
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
   if (!slot_.empty() && imu.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
   const bool is_static = standstill_.staticDuration(imu.t) >= options_.standstill.init_static_s;

@@ -12,8 +12,9 @@ EgoVelocityMethod egoVelocityMethodFromString(const std::string& name) {
   if (name == "least_squares") return EgoVelocityMethod::kLeastSquares;
   if (name == "total_least_squares") return EgoVelocityMethod::kTotalLeastSquares;
   if (name == "ransac") return EgoVelocityMethod::kRansac;
+  if (name == "errors_in_variables") return EgoVelocityMethod::kErrorsInVariables;
   throw std::invalid_argument("unknown ego-velocity method '" + name +
-                              "' (least_squares, total_least_squares, ransac)");
+                              "' (least_squares, total_least_squares, ransac, errors_in_variables)");
 }
 
 std::string toString(EgoVelocityMethod method) {
@@ -24,6 +25,8 @@ std::string toString(EgoVelocityMethod method) {
       return "total_least_squares";
     case EgoVelocityMethod::kRansac:
       return "ransac";
+    case EgoVelocityMethod::kErrorsInVariables:
+      return "errors_in_variables";
   }
   return "?";
 }
@@ -67,6 +70,8 @@ std::string EgoVelocityOptions::validate() const {
   if (!(max_condition > 1.0)) return "ego_velocity.max_condition must be > 1";
   if (!(doppler_sigma > 0.0)) return "ego_velocity.doppler_sigma must be > 0";
   if (!(direction_sigma > 0.0)) return "ego_velocity.direction_sigma must be > 0";
+  if (!(azimuth_sigma >= 0.0 && elevation_sigma >= 0.0 && azimuth_sigma < 0.5 && elevation_sigma < 0.5))
+    return "ego_velocity.azimuth_sigma and elevation_sigma must be in [0, 0.5) rad";
   if (velocity_sigma_offset < 0.0) return "ego_velocity.velocity_sigma_offset must be >= 0";
   if (!(outlier_sigmas > 0.0)) return "ego_velocity.outlier_sigmas must be > 0";
   if (outlier_min_abs < 0.0) return "ego_velocity.outlier_min_abs must be >= 0";
@@ -138,15 +143,21 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<const RadarScan*>& 
     const Eigen::Matrix3d R_br = radar.T_br.R();
     const Eigen::Vector3d lever_velocity_b = omega_b.cross(radar.T_br.p);
     for (const RadarPoint& p : filterPoints(radar, scan->points, stats)) {
-      const Eigen::Vector3d d_b = R_br * (p.p_r / p.p_r.norm());
-      rows.push_back({-d_b, p.doppler + d_b.dot(lever_velocity_b), (radar.T_br * p.p_r).cast<float>()});
+      const Eigen::Vector3d d_r = p.p_r / p.p_r.norm();
+      const Eigen::Vector3d d_b = R_br * d_r;
+      // Azimuth about the radar's z, elevation towards it (x boresight, y left, z up).
+      const double az = std::atan2(d_r.y(), d_r.x()), el = std::asin(std::clamp(d_r.z(), -1.0, 1.0));
+      const Eigen::Vector3d t_az(-std::sin(az), std::cos(az), 0.0);
+      const Eigen::Vector3d t_el(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az), std::cos(el));
+      rows.push_back({-d_b, p.doppler + d_b.dot(lever_velocity_b), (radar.T_br * p.p_r).cast<float>(),
+                      R_br * t_az, R_br * t_el});
     }
   }
   return solveRows(rows, stats);
 }
 
 bool EgoVelocitySolver::fit(const std::vector<Row>& rows, const std::vector<int>& idx,
-                            bool total_least_squares, Eigen::Vector3d* v, double* condition) const {
+                            EgoVelocityMethod method, Eigen::Vector3d* v, double* condition) const {
   Eigen::Matrix3d HtH = Eigen::Matrix3d::Zero();
   Eigen::Vector3d Hty = Eigen::Vector3d::Zero();
   for (int i : idx) {
@@ -159,7 +170,23 @@ bool EgoVelocitySolver::fit(const std::vector<Row>& rows, const std::vector<int>
   const double lmax = eig.eigenvalues()(2);
   *condition = lmin > 0.0 ? std::sqrt(lmax / lmin) : std::numeric_limits<double>::infinity();
   if (!(lmax > 0.0) || *condition > options_.max_condition) return false;
-  if (!total_least_squares) {
+  if (method == EgoVelocityMethod::kErrorsInVariables) {
+    // Angle noise on unit directions: E[h h^T] = c^2 h0 h0^T + sa^2 t_az t_az^T + se^2 t_el t_el^T and
+    // E[h] = c h0 with c = 1 - (sa^2 + se^2) / 2. Removing the tangent terms and the shrinkage
+    // leaves a solve unbiased to second order in the angle noise.
+    const double sa2 = options_.azimuth_sigma * options_.azimuth_sigma;
+    const double se2 = options_.elevation_sigma * options_.elevation_sigma;
+    Eigen::Matrix3d A = HtH;
+    for (int i : idx) {
+      const Row& r = rows[static_cast<std::size_t>(i)];
+      A -= sa2 * r.t_az * r.t_az.transpose() + se2 * r.t_el * r.t_el.transpose();
+    }
+    Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
+    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return false;
+    *v = (1.0 - 0.5 * (sa2 + se2)) * ldlt.solve(Hty);
+    return v->allFinite();
+  }
+  if (method != EgoVelocityMethod::kTotalLeastSquares) {
     *v = eig.eigenvectors() * (eig.eigenvectors().transpose() * Hty).cwiseQuotient(eig.eigenvalues());
     return true;
   }
@@ -228,11 +255,14 @@ EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, Run
   } else {
     for (int i = 0; i < n; ++i) idx.push_back(i);
   }
-  const bool tls = options_.method == EgoVelocityMethod::kTotalLeastSquares;
+  // Outliers are gated on plain least squares (TLS is not robust to them); the configured
+  // estimator then solves on the inliers.
+  const EgoVelocityMethod gate_method = EgoVelocityMethod::kLeastSquares;
 
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
   double condition = 0.0;
-  bool solved = static_cast<int>(idx.size()) >= options_.min_points && fit(rows, idx, tls, &v, &condition);
+  bool solved =
+      static_cast<int>(idx.size()) >= options_.min_points && fit(rows, idx, gate_method, &v, &condition);
   for (int iter = 0; solved && iter < options_.outlier_iterations; ++iter) {
     std::vector<double> abs_res;
     abs_res.reserve(idx.size());
@@ -252,8 +282,10 @@ EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, Run
       break;
     }
     idx = std::move(kept);
-    solved = fit(rows, idx, tls, &v, &condition);
+    solved = fit(rows, idx, gate_method, &v, &condition);
   }
+  if (solved && options_.method != gate_method && options_.method != EgoVelocityMethod::kRansac)
+    solved = fit(rows, idx, options_.method, &v, &condition);
   res.condition = condition;
 
   if (stats) stats->count("reject/doppler_outlier", static_cast<std::int64_t>(rows.size() - idx.size()));

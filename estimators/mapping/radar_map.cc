@@ -60,7 +60,11 @@ std::size_t RadarMap::writePcd(const std::string& path) const {
     std::fclose(f);
     return 0;
   }
-  if (pcl::io::savePCDFileBinary(path, cloud) != 0) throw std::runtime_error(path + ": cannot write the map");
+  try {
+    if (pcl::io::savePCDFileBinary(path, cloud) != 0) throw std::runtime_error("PCL reported an error");
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": cannot write the map: " + e.what());
+  }
   return cloud.size();
 }
 

@@ -10,13 +10,15 @@ namespace mrio {
 
 void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
   std::string method = toString(o.method);
-  v.choice("method", method, {"least_squares", "total_least_squares", "ransac"});
+  v.choice("method", method, {"least_squares", "total_least_squares", "ransac", "errors_in_variables"});
   o.method = egoVelocityMethodFromString(method);
   v.field("min_points", o.min_points);
   v.field("max_condition", o.max_condition);
   v.field("doppler_sigma", o.doppler_sigma);
   v.field("direction_sigma", o.direction_sigma);
   v.field("velocity_sigma_offset", o.velocity_sigma_offset);
+  v.field("azimuth_sigma", o.azimuth_sigma);
+  v.field("elevation_sigma", o.elevation_sigma);
   v.field("outlier_sigmas", o.outlier_sigmas);
   v.field("outlier_min_abs", o.outlier_min_abs);
   v.field("outlier_iterations", o.outlier_iterations);
@@ -83,6 +85,7 @@ void MrioEkf::addImu(const ImuSample& raw) {
     return;
   }
   stats_.count("imu/samples");
+  standstill_.setGyroBias(stage1_.gyroBias(), initialized());
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
   if (!slot_.empty() && imu.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
   if (!initialized()) {
@@ -181,7 +184,10 @@ void MrioEkf::processSlot() {
   }
 
   ScopedTimer update_timer(stats_, "filter_update");
-  const bool is_static = standstill_.isStatic(t_filter_);
+  // The detector judges a 0.4 s window; the slot's own mean rate catches a turn starting inside it.
+  const bool slot_turning =
+      gyro_count_ > 0 && (gyro_sum_ / gyro_count_ - stage1_.gyroBias()).norm() > options_.standstill.max_rate;
+  const bool is_static = standstill_.isStatic(t_filter_) && !slot_turning;
   if (is_static) {
     stats_.count("standstill/updates");
     stage1_.updateZeroVelocity();

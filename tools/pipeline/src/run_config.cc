@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <set>
 
 #include "mrio/config/yaml_reader.h"
@@ -102,6 +103,10 @@ RunConfig parse(YamlSection root) {
   }
   std::string estimator = c.estimator;
   root.read("estimator", estimator);
+  const std::vector<std::string> known = availableEstimators();
+  if (std::find(known.begin(), known.end(), estimator) == known.end())
+    root.fail("estimator",
+              fmt::format("names no estimator: '{}' (available: {})", estimator, fmt::join(known, ", ")));
   c.estimator = estimator;
   {
     YamlReadVisitor v(root);

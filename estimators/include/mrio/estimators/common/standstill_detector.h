@@ -11,12 +11,16 @@
 namespace mrio {
 
 struct StandstillOptions {
-  double window_s = 0.4;         ///< IMU statistics window
-  double gyro_std_max = 0.02;    ///< [rad/s] per-axis std in the window
-  double accel_std_max = 0.15;   ///< [m/s^2] per-axis std in the window
-  double moving_speed = 0.08;    ///< [m/s] radar speed above this means moving
-  double radar_memory_s = 0.35;  ///< a radar verdict holds this long
-  double init_static_s = 0.5;    ///< standstill needed before a static initialisation
+  double window_s = 0.4;        ///< IMU statistics window
+  double gyro_std_max = 0.02;   ///< [rad/s] per-axis std in the window
+  double accel_std_max = 0.15;  ///< [m/s^2] per-axis std in the window
+  double moving_speed = 0.08;   ///< [m/s] radar speed above this means moving
+  /// [rad/s] |mean gyro - gyro bias| above this means turning: a steady turn on the spot has a
+  /// quiet gyro and, lever arms compensated, zero Doppler, but is no standstill.
+  double max_rate = 0.005;
+  double max_rate_uncalibrated = 0.05;  ///< [rad/s] the same before any gyro bias is known
+  double radar_memory_s = 0.35;         ///< a radar verdict holds this long
+  double init_static_s = 0.5;           ///< standstill needed before a static initialisation
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, StandstillOptions& o);
@@ -28,6 +32,11 @@ class StandstillDetector {
 
   void addImu(Timestamp t, const Eigen::Vector3d& accel_b, const Eigen::Vector3d& gyro_b);
   void addRadar(Timestamp t, RadarVerdict verdict);
+  /// The current gyro bias estimate (calibrated = from a standstill or a filter).
+  void setGyroBias(const Eigen::Vector3d& b_g, bool calibrated) {
+    b_g_ = b_g;
+    b_g_calibrated_ = calibrated;
+  }
   /// IMU quiet and the radar does not say moving (and said static if it spoke recently).
   bool isStatic(Timestamp t) const;
   bool imuQuiet() const;
@@ -51,6 +60,8 @@ class StandstillDetector {
   Eigen::Vector3d sum_a_ = Eigen::Vector3d::Zero(), sum_a2_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d sum_g_ = Eigen::Vector3d::Zero(), sum_g2_ = Eigen::Vector3d::Zero();
   int n_ = 0;
+  Eigen::Vector3d b_g_ = Eigen::Vector3d::Zero();
+  bool b_g_calibrated_ = false;
   RadarVerdict last_verdict_ = RadarVerdict::kNone;
   Timestamp last_verdict_t_ = 0;
   bool static_now_ = false;

@@ -18,6 +18,10 @@ enum class EgoVelocityMethod {
   kLeastSquares,       ///< the paper: (H^T H)^-1 H^T y after sensing-radius filtering
   kTotalLeastSquares,  ///< errors-in-variables solve: unbiased when directions are noisy
   kRansac,             ///< RANSAC inlier set, then least squares (the EKF-RIO front end)
+  /// Least squares with the normal equations corrected for azimuth/elevation noise of unit
+  /// directions (the regressors' second moments on the sphere). Measured on 2/5 deg noise: LS is
+  /// biased +0.29 % of speed, TLS +0.38 %, this one within 0.05 %.
+  kErrorsInVariables,
 };
 EgoVelocityMethod egoVelocityMethodFromString(const std::string& name);  ///< throws on unknown
 std::string toString(EgoVelocityMethod method);
@@ -30,9 +34,11 @@ struct EgoVelocityOptions {
   /// [m/s] added in quadrature to each axis of the solution covariance: per-scan errors the
   /// residuals cannot show (quantisation shared by all points, scan-internal motion, timing).
   double velocity_sigma_offset = 0.04;
-  double direction_sigma = 0.06;  ///< [rad] angle noise of the directions (TLS weighting)
-  double outlier_sigmas = 3.0;    ///< reject |residual| > k * robust sigma, then re-solve
-  double outlier_min_abs = 0.15;  ///< [m/s] never reject residuals below this
+  double direction_sigma = 0.06;   ///< [rad] angle noise of the directions (TLS weighting)
+  double azimuth_sigma = 0.035;    ///< [rad] (~2 deg) errors-in-variables correction, radar x boresight
+  double elevation_sigma = 0.087;  ///< [rad] (~5 deg)
+  double outlier_sigmas = 3.0;     ///< reject |residual| > k * robust sigma, then re-solve
+  double outlier_min_abs = 0.15;   ///< [m/s] never reject residuals below this
   int outlier_iterations = 3;
   // Zero velocity: static clutter removal leaves static scans nearly empty or all zero.
   double zero_doppler_abs = 0.05;  ///< [m/s] a point counts as zero Doppler below this
@@ -95,10 +101,11 @@ class EgoVelocitySolver {
     Eigen::Vector3d h;  ///< -d_b, the regressor
     double y;           ///< v_d + d_b . (omega x p_br)
     Eigen::Vector3f p_b;
+    Eigen::Vector3d t_az, t_el;  ///< body-frame unit tangents of azimuth and elevation at d
   };
   EgoVelocityResult solveRows(const std::vector<Row>& rows, RunStats* stats);
   /// Solves on rows[idx] with the configured estimator; false if degenerate.
-  bool fit(const std::vector<Row>& rows, const std::vector<int>& idx, bool total_least_squares,
+  bool fit(const std::vector<Row>& rows, const std::vector<int>& idx, EgoVelocityMethod method,
            Eigen::Vector3d* v, double* condition) const;
   std::vector<int> ransacInliers(const std::vector<Row>& rows);
 

@@ -29,7 +29,7 @@ struct MrioEkfOptions {
   StandstillOptions standstill;
   double slot_window_s = 0.025;         ///< scans of different radars this close form one slot
   std::string heading_source = "gyro";  ///< "gyro" (Stage I yaw) or "ahrs" (IMU yaw, drift-compensated)
-  double ahrs_tilt_sigma = 0.01;  ///< [rad] AHRS roll/pitch fused into Stage I when present; <= 0 off
+  double ahrs_tilt_sigma = 0.01;        ///< [rad] AHRS roll/pitch fused into Stage I when present; <= 0 off
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
   double max_imu_gap_s = 0.1;                  ///< longer gaps are reported and bridged with one step
   bool output_imu_rate = false;                ///< also output a state at every IMU sample

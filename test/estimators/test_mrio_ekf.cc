@@ -1,0 +1,413 @@
+// mrio-ekf end to end on a synthetic ground-robot run created through the factory: 3 s standstill,
+// then a 5 m circle at 0.5 m/s for 60 s; IMU at 200 Hz with accelerometer and gyro biases (mounted
+// rotated, off the body origin), four lever-armed radars seeing static scatterers with Doppler from
+// the truth.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <ostream>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "mrio/core/conventions.h"
+#include "mrio/core/so3.h"
+#include "mrio/estimators/factory/factory.h"
+
+namespace mrio {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+constexpr double kDeg = M_PI / 180.0;
+
+RadarExtrinsic radar(const std::string& name, double pitch, double yaw, const Vec3& p) {
+  RadarExtrinsic r;
+  r.name = name;
+  r.T_br.q = Eigen::Quaterniond(rotationFromRpy(0.0, pitch, yaw));
+  r.T_br.p = p;
+  return r;
+}
+
+// Integral of the smoothstep 3x^2 - 2x^3 from 0 to x (x clamped below at 0, linear beyond 1).
+double smoothstepIntegral(double x) {
+  if (x <= 0.0) return 0.0;
+  if (x < 1.0) return x * x * x - 0.5 * x * x * x * x;
+  return 0.5 + (x - 1.0);
+}
+double smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3.0 - 2.0 * x);
+}
+double smoothstepRate(double x) { return x > 0.0 && x < 1.0 ? 6.0 * x * (1.0 - x) : 0.0; }
+
+// Planar ground-robot motion, analytic: forward speed u, yaw rate r, level floor.
+struct Motion {
+  virtual ~Motion() = default;
+  virtual double duration() const = 0;
+  virtual double u(double t) const = 0;
+  virtual double du(double t) const = 0;
+  virtual double r(double t) const = 0;
+  virtual double dr(double t) const = 0;
+  virtual double yaw(double t) const = 0;
+  virtual Vec3 position(double t) const = 0;
+  Mat3 R_wb(double t) const { return rotationFromRpy(0.0, 0.0, yaw(t)); }
+  Vec3 vBody(double t) const { return {u(t), 0.0, 0.0}; }
+  Vec3 omega(double t) const { return {0.0, 0.0, r(t)}; }
+  Vec3 omegaDot(double t) const { return {0.0, 0.0, dr(t)}; }
+  Vec3 specificForce(double t) const { return {du(t), r(t) * u(t), kGravity}; }
+};
+
+// At rest at the origin facing +x until t_static, then a C1 ramp to `speed` over `ramp` seconds,
+// all the while on a left-hand circle of radius `radius` (yaw rate u / radius).
+struct CircleRun : Motion {
+  double t_static = 3.0;
+  double ramp = 1.0;  // peak acceleration 1.5 * speed / ramp = 0.75 m/s^2
+  double speed = 0.5;
+  double radius = 5.0;
+  double end = 63.0;
+
+  double duration() const override { return end; }
+  double u(double t) const override { return speed * smoothstep((t - t_static) / ramp); }
+  double du(double t) const override { return speed * smoothstepRate((t - t_static) / ramp) / ramp; }
+  double r(double t) const override { return u(t) / radius; }
+  double dr(double t) const override { return du(t) / radius; }
+  double arc(double t) const { return speed * ramp * smoothstepIntegral((t - t_static) / ramp); }
+  double yaw(double t) const override { return arc(t) / radius; }
+  Vec3 position(double t) const override {
+    const double a = yaw(t);
+    return {radius * std::sin(a), radius * (1.0 - std::cos(a)), 0.0};
+  }
+};
+
+// A skid-steer robot turning on the spot: at rest, then yaw rate `rate` from t_start to t_stop (1 s
+// C1 ramps), then at rest again. The body origin does not move.
+struct SpinRun : Motion {
+  double t_start = 3.0, t_stop = 13.0, rate = 0.3, end = 16.0;
+  double duration() const override { return end; }
+  double u(double) const override { return 0.0; }
+  double du(double) const override { return 0.0; }
+  double r(double t) const override { return rate * (smoothstep(t - t_start) - smoothstep(t - t_stop)); }
+  double dr(double t) const override {
+    return rate * (smoothstepRate(t - t_start) - smoothstepRate(t - t_stop));
+  }
+  double yaw(double t) const override {
+    return rate * (smoothstepIntegral(t - t_start) - smoothstepIntegral(t - t_stop));
+  }
+  Vec3 position(double) const override { return Vec3::Zero(); }
+};
+
+struct SimOptions {
+  Pose3 T_bi;                                     ///< IMU mounting
+  Vec3 accel_bias_i = Vec3(0.15, -0.10, 0.08);    ///< [m/s^2] IMU frame
+  Vec3 gyro_bias_i = Vec3(0.003, -0.002, 0.004);  ///< [rad/s] IMU frame (0.23 deg/s on z)
+  double accel_noise = 0.004;   ///< [m/s^2/sqrt(Hz)] -> 0.057 m/s^2 per sample, under accel_std_max
+  double gyro_noise = 2e-4;     ///< [rad/s/sqrt(Hz)]
+  double doppler_sigma = 0.02;  ///< [m/s]
+  std::uint32_t seed = 5;
+};
+
+Rig fourRadarRig(const Pose3& T_bi) {
+  Rig rig;
+  rig.T_bi = T_bi;
+  rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
+  rig.radars.push_back(radar("left", 0.0, 90.0 * kDeg, {0.20, 0.22, 0.12}));
+  rig.radars.push_back(radar("rear", 0.0, 180.0 * kDeg, {-0.25, 0.00, 0.20}));
+  rig.radars.push_back(radar("right_up", -20.0 * kDeg, -90.0 * kDeg, {0.20, -0.22, 0.20}));
+  return rig;
+}
+
+struct Event {
+  Timestamp t;
+  bool is_imu;
+  ImuSample imu;
+  RadarScan scan;
+};
+
+// All inputs in measurement-time order. The radars fire at 10 Hz, 3 ms apart (one slot).
+std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions& so) {
+  std::mt19937 rng(so.seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  auto noise3 = [&](double s) { return Vec3(s * n01(rng), s * n01(rng), s * n01(rng)); };
+  // Static scatterers around the circle (walls, pillars): centre (0, 5), out to ~12 m.
+  std::uniform_real_distribution<double> ux(-12.0, 12.0), uy(-7.0, 17.0), uz(-0.3, 2.0);
+  std::vector<Vec3> landmarks;
+  for (int i = 0; i < 800; ++i) landmarks.emplace_back(ux(rng), uy(rng), uz(rng));
+
+  std::vector<Event> events;
+  const Timestamp t0 = fromSeconds(1000.0);  // an arbitrary epoch
+  const Mat3 R_bi = rig.T_bi.R();
+  const double dt = 0.005;
+  for (int k = 0; k * dt <= run.duration(); ++k) {
+    const double t = k * dt;
+    const Vec3 w = run.omega(t);
+    // Specific force at the IMU's position: plus tangential and centripetal lever-arm terms.
+    const Vec3 f_imu_b =
+        run.specificForce(t) + run.omegaDot(t).cross(rig.T_bi.p) + w.cross(w.cross(rig.T_bi.p));
+    Event e{t0 + fromSeconds(t), true, {}, {}};
+    e.imu.t = e.t;
+    e.imu.accel_i = R_bi.transpose() * f_imu_b + so.accel_bias_i + noise3(so.accel_noise / std::sqrt(dt));
+    e.imu.gyro_i = R_bi.transpose() * w + so.gyro_bias_i + noise3(so.gyro_noise / std::sqrt(dt));
+    events.push_back(e);
+  }
+  for (int k = 0; 0.1 * k + 0.05 <= run.duration(); ++k) {
+    for (std::size_t j = 0; j < rig.radars.size(); ++j) {
+      const double t = 0.1 * k + 0.05 + 0.003 * static_cast<double>(j);
+      const RadarExtrinsic& r = rig.radars[j];
+      const Mat3 R_wr = run.R_wb(t) * r.T_br.R();
+      const Vec3 p_wr = run.position(t) + run.R_wb(t) * r.T_br.p;
+      const Vec3 v_r = r.T_br.R().transpose() * (run.vBody(t) + run.omega(t).cross(r.T_br.p));
+      Event e{t0 + fromSeconds(t), false, {}, {}};
+      e.scan.t = e.t;
+      e.scan.radar_id = static_cast<int>(j);
+      for (const Vec3& l : landmarks) {
+        const Vec3 p_r = R_wr.transpose() * (l - p_wr);
+        const double range = p_r.norm();
+        if (range < 0.5 || range > 9.5) continue;
+        if (std::abs(std::atan2(p_r.y(), p_r.x())) > 60.0 * kDeg) continue;
+        if (std::abs(std::asin(p_r.z() / range)) > 20.0 * kDeg) continue;
+        RadarPoint p;
+        p.p_r = p_r;
+        p.doppler = -(p_r / range).dot(v_r) + so.doppler_sigma * n01(rng);
+        p.intensity = 20.0;
+        e.scan.points.push_back(p);
+      }
+      events.push_back(e);
+    }
+  }
+  std::stable_sort(events.begin(), events.end(), [](const Event& a, const Event& b) { return a.t < b.t; });
+  return events;
+}
+
+struct RunResult {
+  std::vector<EstimatorOutput> outputs;
+  std::vector<std::string> notes;
+  RunStats stats;
+  double final_error_2d = 0.0;
+  double max_error_2d = 0.0;
+  double final_error_z = 0.0;
+  double max_static_speed = 0.0;  ///< over outputs before the robot moves
+  double init_time_s = -1.0;      ///< since the start of the data
+};
+
+RunResult runEstimator(const std::string& mode, const Motion& run, const SimOptions& so, const Rig& rig,
+                       double t_moving = 3.0) {
+  EstimatorSettings settings;
+  settings.mrio_ekf.stage2.mode = mode;
+  std::unique_ptr<Estimator> est = createEstimator("mrio-ekf", settings, rig);
+  EXPECT_EQ(est->name(), "mrio-ekf");
+  RunResult res;
+  for (const Event& e : simulate(run, rig, so)) {
+    if (e.is_imu) {
+      est->addImu(e.imu);
+    } else {
+      est->addRadarScan(e.scan);
+    }
+  }
+  est->finish();
+  res.outputs = est->takeOutputs();
+  res.notes = est->notes();
+  res.stats = est->stats();
+  const Timestamp t0 = fromSeconds(1000.0);
+  for (const EstimatorOutput& o : res.outputs) {
+    const double t = toSeconds(o.state.t - t0);
+    const Vec3 d = o.state.p_wb - run.position(t);
+    res.max_error_2d = std::max(res.max_error_2d, d.head<2>().norm());
+    if (t < t_moving) res.max_static_speed = std::max(res.max_static_speed, o.state.v_w.norm());
+  }
+  if (!res.outputs.empty()) {
+    const NavState& last = res.outputs.back().state;
+    const Vec3 d = last.p_wb - run.position(toSeconds(last.t - t0));
+    res.final_error_2d = d.head<2>().norm();
+    res.final_error_z = std::abs(d.z());
+  }
+  if (res.stats.counter("init/time_ns") != 0)
+    res.init_time_s = toSeconds(res.stats.counter("init/time_ns") - t0);
+  return res;
+}
+
+struct Case {
+  std::string mode;
+  bool rotated_imu;
+};
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << "mode " << c.mode << (c.rotated_imu ? ", IMU upside down" : "");
+}
+
+class MrioEkfCircle : public ::testing::TestWithParam<Case> {};
+
+struct CircleChecks {
+  double max_final_2d = 0.1;
+  double max_gyro_bias_z_error = 3e-4;
+};
+
+void checkCircleRun(const Case& c, const CircleRun& run, const CircleChecks& checks) {
+  SimOptions so;
+  if (c.rotated_imu) {
+    // A flight controller upside down (180 deg about x), 0.1 m ahead of the body origin.
+    so.T_bi.q = Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Vec3::UnitX()));
+    so.T_bi.p = Vec3(0.1, 0.02, 0.05);
+  }
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult r = runEstimator(c.mode, run, so, rig, run.t_static);
+  std::cout << "mode " << c.mode << (c.rotated_imu ? ", IMU upside down" : "") << ", start ramp " << run.ramp
+            << " s: " << r.outputs.size() << " outputs, initialised at " << r.init_time_s
+            << " s, final 2D error " << r.final_error_2d << " m (max " << r.max_error_2d
+            << "), final z error " << r.final_error_z << " m\n";
+  for (const std::string& n : r.notes) std::cout << "  note: " << n << "\n";
+  ASSERT_FALSE(r.outputs.empty());
+  // Initialised on the standstill found in the data, well before the robot drives off at 3 s (no
+  // fixed 10 s static period): the detector needs 0.8 of its 0.4 s window plus init_static_s = 0.5 s.
+  ASSERT_FALSE(r.notes.empty());
+  EXPECT_NE(r.notes.front().find("standstill detected in the data"), std::string::npos) << r.notes.front();
+  EXPECT_GT(r.init_time_s, 0.5);
+  EXPECT_LT(r.init_time_s, 1.5);
+  EXPECT_GT(r.stats.counter("standstill/updates"), 10);
+  EXPECT_GT(r.stats.counter("stage1/velocity_updates"), 500);  // ~600 moving slots
+  EXPECT_LT(r.stats.counter("stage1/velocity_gated"), 10);
+  // Standing still: the speed stays at the zero-velocity-update level.
+  EXPECT_LT(r.max_static_speed, 0.02);
+  EXPECT_LT(r.final_error_2d, checks.max_final_2d);
+  EXPECT_LT(r.max_error_2d, 1.5 * checks.max_final_2d);
+  // Height on a level floor: the initial tilt error b_xy / g = 0.018 rad (the offset is unobservable
+  // at rest) is only told apart from the offset once the robot has turned, so the first ~5-8 m climb
+  // or sink by up to 0.15 m; measured 0.06-0.14 m. 0.2 m; a gravity-removal error would be metres.
+  EXPECT_LT(r.final_error_z, 0.2);
+  // The biases, in the body frame: the gyro z bias from the standstill, the accelerometer offset from
+  // the driving (0.03 m/s^2: Stage I's convergence on 60 s with turns, see test_stage1).
+  const NavState& last = r.outputs.back().state;
+  const Vec3 gyro_bias_b = so.T_bi.R() * so.gyro_bias_i, accel_bias_b = so.T_bi.R() * so.accel_bias_i;
+  std::cout << "  gyro bias " << last.gyro_bias.transpose() << " (truth " << gyro_bias_b.transpose()
+            << "), accel bias " << last.accel_bias.transpose() << " (truth " << accel_bias_b.transpose()
+            << ")\n";
+  EXPECT_NEAR(last.gyro_bias.z(), gyro_bias_b.z(), checks.max_gyro_bias_z_error);
+  EXPECT_LT((last.accel_bias - accel_bias_b).cwiseAbs().maxCoeff(), 0.03);
+  // The radar velocity of the last slot is the truth to the ego-velocity noise.
+  EXPECT_TRUE(last.has_radar_velocity);
+  EXPECT_LT((last.radar_velocity_b - run.vBody(toSeconds(last.t) - 1000.0)).norm(), 0.03);
+  EXPECT_FALSE(r.outputs.back().inliers_b.empty());
+}
+
+// Error budget (measured figures printed): the gyro z bias is calibrated during the ~2.2 s of
+// standstill after initialisation from 200 Hz samples of 2e-4 rad/s/sqrt(Hz) white noise, leaving
+// ~1.4e-4 rad/s (1 sigma; measured 5e-5, so the 3e-4 bound is ~2 sigma); over 60 s that turns the
+// heading by < 0.01 rad, i.e. < ~0.05 m on a 5 m circle; the radar velocity (~0.005 m/s per slot)
+// adds ~1 cm of random walk. Measured final 2D errors: 0.011 m (3d), 0.006 m (2d), 0.018 m (3d, IMU
+// upside down). The bound 0.1 m is ~2x the 1-sigma budget. For scale: with the gyro bias left
+// uncalibrated (measured on this circle with the IMU noise raised above accel_std_max, so no
+// standstill was found and it initialised while moving) the end was ~1 m off, and the 8.5e-4 rad/s
+// calibration error of GentleStart... below gives 0.32 m.
+TEST_P(MrioEkfCircle, TracksTheCircleAfterAShortStandstill) { checkCircleRun(GetParam(), CircleRun{}, {}); }
+
+// The same circle with a gentle start: 2 s to reach 0.5 m/s. For ~0.5 s the robot creeps below the
+// detector's moving_speed (0.08 m/s) while already turning at up to 0.016 rad/s with a quiet IMU, so
+// the slots are taken as standstill and updateZeroRate() feeds that yaw rate into the gyro bias:
+// measured z bias 4.85e-3 against 4.0e-3 (error 8.5e-4 rad/s), final 2D error 0.32 m instead of 0.01.
+// The creep is ambiguous for a while whatever the fix, so the bounds are relaxed to 5e-4 rad/s and
+// 0.15 m (a rotation check on the slot's mean gyro, |mean - b_g| > 0.005 rad/s -> not static, gave
+// 1.1e-4 / 1.1e-4 / 3.1e-4 rad/s and 0.063 / 0.058 / 0.095 m in a scratch copy).
+TEST_P(MrioEkfCircle, GentleStartDoesNotCorruptTheGyroBias) {
+  CircleRun run;
+  run.ramp = 2.0;
+  CircleChecks checks;
+  checks.max_final_2d = 0.15;
+  checks.max_gyro_bias_z_error = 5e-4;
+  checkCircleRun(GetParam(), run, checks);
+}
+
+INSTANTIATE_TEST_SUITE_P(Modes, MrioEkfCircle,
+                         ::testing::Values(Case{"3d", false}, Case{"2d", false}, Case{"3d", true}),
+                         [](const ::testing::TestParamInfo<Case>& info) {
+                           return "mode" + info.param.mode +
+                                  (info.param.rotated_imu ? "_imu_upside_down" : "");
+                         });
+
+// No standstill at all: the run starts moving. It must initialise from the first radar velocity and
+// say so; the speed then follows the radar.
+TEST(MrioEkf, InitialisesWhileMovingWhenThereIsNoStandstill) {
+  CircleRun run;
+  run.t_static = -10.0;  // moving at full speed from the first sample
+  run.end = 10.0;
+  SimOptions so;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult r = runEstimator("3d", run, so, rig, -1.0);
+  ASSERT_FALSE(r.notes.empty());
+  EXPECT_NE(r.notes.front().find("while moving"), std::string::npos) << r.notes.front();
+  EXPECT_LT(r.init_time_s, 0.2);  // the first slot at 0.05 s
+  ASSERT_FALSE(r.outputs.empty());
+  EXPECT_NEAR(r.outputs.back().state.v_b.x(), 0.5, 0.03);
+}
+
+// A skid-steer robot turning on the spot: 3 s at rest, 10 s at 0.3 rad/s about its body origin
+// (2.85 rad in all), 3 s at rest. The body origin does not move, so the radar's lever-arm-compensated
+// Doppler says zero velocity and the IMU is quiet (constant rate); the robot is nevertheless not
+// standing still. Gyro noise over 13 s of integration is ~1e-3 rad, so the heading must end within
+// 0.02 rad of the truth and the gyro z bias within 5e-4 rad/s. Taken for a standstill, the turn goes
+// into the gyro bias through the zero-rate updates: measured yaw error -3.07 rad (the heading does not
+// follow the turn at all), gyro bias z 0.19 rad/s; with the rotation check suggested above (scratch
+// copy) 2e-4 rad and 3.9e-3 rad/s.
+TEST(MrioEkf, TurningOnTheSpotIsNotAStandstill) {
+  SpinRun run;
+  SimOptions so;
+  const Rig rig = fourRadarRig(so.T_bi);
+  for (const std::string mode : {"3d", "2d"}) {
+    const RunResult r = runEstimator(mode, run, so, rig, 3.0);
+    ASSERT_FALSE(r.outputs.empty());
+    const NavState& last = r.outputs.back().state;
+    const double yaw_error = wrapAngle(yawOf(last.q_wb) - run.yaw(toSeconds(last.t) - 1000.0));
+    std::cout << "spin on the spot, mode " << mode << ": yaw error " << yaw_error << " rad, gyro bias z "
+              << last.gyro_bias.z() << " (truth " << so.gyro_bias_i.z() << "), position error "
+              << last.p_wb.head<2>().norm() << " m\n";
+    EXPECT_LT(std::abs(yaw_error), 0.02) << mode;
+    EXPECT_NEAR(last.gyro_bias.z(), so.gyro_bias_i.z(), 5e-4) << mode;
+    EXPECT_LT(last.p_wb.head<2>().norm(), 0.05) << mode;
+  }
+}
+
+TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {
+  const Rig rig = fourRadarRig(Pose3{});
+  const EstimatorSettings defaults;
+  try {
+    createEstimator("mrio-kalman", defaults, rig);
+    ADD_FAILURE() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("'mrio-kalman'"), std::string::npos) << what;
+    EXPECT_NE(what.find("mrio-ekf"), std::string::npos) << what;
+  }
+  const std::vector<std::string> names = availableEstimators();
+  EXPECT_NE(std::find(names.begin(), names.end(), "mrio-ekf"), names.end());
+  // A rig without radars, and invalid options, are refused at construction.
+  EXPECT_THROW(createEstimator("mrio-ekf", defaults, Rig{}), std::invalid_argument);
+  EstimatorSettings bad;
+  bad.mrio_ekf.stage2.mode = "4d";
+  try {
+    createEstimator("mrio-ekf", bad, rig);
+    ADD_FAILURE() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("stage2.mode"), std::string::npos) << e.what();
+  }
+}
+
+TEST(MrioEkf, RejectsScanOfUnknownRadarAndDropsOutOfOrderImu) {
+  const Rig rig = fourRadarRig(Pose3{});
+  const EstimatorSettings defaults;
+  std::unique_ptr<Estimator> est = createEstimator("mrio-ekf", defaults, rig);
+  RadarScan scan;
+  scan.radar_id = 7;
+  EXPECT_THROW(est->addRadarScan(scan), std::invalid_argument);
+  ImuSample a, b;
+  a.t = fromSeconds(1.0);
+  b.t = fromSeconds(0.5);
+  est->addImu(a);
+  est->addImu(b);
+  EXPECT_EQ(est->stats().counter("imu/samples"), 1);
+  EXPECT_EQ(est->stats().counter("imu/out_of_order_dropped"), 1);
+}
+
+}  // namespace
+}  // namespace mrio

@@ -1,0 +1,146 @@
+// Standstill detection from the data: IMU quiet over a window and the radar not saying "moving".
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <random>
+
+#include "mrio/core/conventions.h"
+#include "mrio/estimators/common/standstill_detector.h"
+
+namespace mrio {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Verdict = StandstillDetector::RadarVerdict;
+
+// Feeds 200 Hz IMU from `imu(t)` and a 10 Hz radar verdict from `radar(t)` over [t0, t1).
+void feed(StandstillDetector& d, double t0, double t1,
+          const std::function<std::pair<Vec3, Vec3>(double)>& imu,
+          const std::function<Verdict(double)>& radar) {
+  for (int k = static_cast<int>(std::lround(t0 * 200.0)); k < static_cast<int>(std::lround(t1 * 200.0));
+       ++k) {
+    const double t = k / 200.0;
+    const auto [a, g] = imu(t);
+    d.addImu(fromSeconds(t), a, g);
+    if (k % 20 == 0 && radar) d.addRadar(fromSeconds(t), radar(t));
+  }
+}
+
+// A resting IMU: gravity plus white noise of the given per-sample std, and a constant gyro bias.
+std::function<std::pair<Vec3, Vec3>(double)> quietImu(double accel_std, double gyro_std, std::uint32_t seed) {
+  auto rng = std::make_shared<std::mt19937>(seed);
+  return [=](double) {
+    std::normal_distribution<double> n01(0.0, 1.0);
+    auto& r = *rng;
+    const Vec3 a(0.1 + accel_std * n01(r), -0.05 + accel_std * n01(r), kGravity + accel_std * n01(r));
+    const Vec3 g(0.003 + gyro_std * n01(r), -0.002 + gyro_std * n01(r), 0.001 + gyro_std * n01(r));
+    return std::make_pair(a, g);
+  };
+}
+
+// Quiet IMU (noise 0.02 m/s^2 and 0.002 rad/s per sample, ~1/7 and 1/10 of the thresholds) with the
+// radar saying static: not judged before most of a window (0.8 * 0.4 s) of samples, static after it,
+// and the static duration counts from when it became static.
+TEST(Standstill, QuietImuAndStaticRadarIsStaticAfterTheWindow) {
+  StandstillOptions o;
+  StandstillDetector d(o);
+  const auto radar = [](double) { return Verdict::kStatic; };
+  feed(d, 0.0, 0.3, quietImu(0.02, 0.002, 1), radar);
+  EXPECT_FALSE(d.imuQuiet()) << "judged before 0.8 of the window";
+  EXPECT_FALSE(d.isStatic(fromSeconds(0.3)));
+  feed(d, 0.3, 0.5, quietImu(0.02, 0.002, 2), radar);
+  EXPECT_TRUE(d.imuQuiet());
+  EXPECT_TRUE(d.isStatic(fromSeconds(0.495)));
+  feed(d, 0.5, 2.0, quietImu(0.02, 0.002, 3), radar);
+  // Static since ~0.32 s (the first sample with 0.8 of a window behind it).
+  EXPECT_NEAR(d.staticDuration(fromSeconds(1.995)), 1.995 - 0.32, 0.02);
+  // The window means: gravity and the gyro bias, to the noise averaged over ~80 samples.
+  EXPECT_NEAR(d.meanAccel().z(), kGravity, 0.01);
+  EXPECT_NEAR(d.meanAccel().x(), 0.1, 0.01);
+  EXPECT_NEAR(d.meanGyro().x(), 0.003, 0.001);
+  EXPECT_NEAR(d.meanGyro().y(), -0.002, 0.001);
+  // The window holds 0.4 s of samples: 81 at 200 Hz (both ends inclusive).
+  EXPECT_NEAR(d.windowSamples(), 81, 1);
+}
+
+// The radar saying nothing (TI static clutter removal: a standing robot sees no moving points) is
+// no objection: the IMU alone decides.
+TEST(Standstill, SilentRadarLeavesItToTheImu) {
+  StandstillDetector d{StandstillOptions{}};
+  feed(d, 0.0, 1.0, quietImu(0.02, 0.002, 4), nullptr);
+  EXPECT_TRUE(d.isStatic(fromSeconds(0.995)));
+  StandstillDetector n{StandstillOptions{}};
+  feed(n, 0.0, 1.0, quietImu(0.02, 0.002, 4), [](double) { return Verdict::kNone; });
+  EXPECT_TRUE(n.isStatic(fromSeconds(0.995)));
+}
+
+// Gliding smoothly (a quiet IMU) while the radar measures motion: not static. The verdict holds for
+// radar_memory_s (0.35 s); after the radar falls silent for longer, the IMU decides again.
+TEST(Standstill, RadarMovingIsNotStaticEvenWithAQuietImu) {
+  StandstillOptions o;
+  StandstillDetector d(o);
+  feed(d, 0.0, 2.0, quietImu(0.02, 0.002, 5), [](double) { return Verdict::kMoving; });
+  EXPECT_TRUE(d.imuQuiet());
+  EXPECT_TRUE(d.radarSaysMoving(fromSeconds(1.995)));
+  EXPECT_FALSE(d.isStatic(fromSeconds(1.995)));
+  EXPECT_EQ(d.staticDuration(fromSeconds(1.995)), 0.0);
+  // The last verdict was at 1.9 s; 0.3 s later it still holds, 0.5 s later it has expired.
+  feed(d, 2.0, 2.2, quietImu(0.02, 0.002, 6), nullptr);
+  EXPECT_FALSE(d.isStatic(fromSeconds(2.195)));
+  feed(d, 2.2, 2.4, quietImu(0.02, 0.002, 7), nullptr);
+  EXPECT_FALSE(d.radarSaysMoving(fromSeconds(2.395)));
+  EXPECT_TRUE(d.isStatic(fromSeconds(2.395)));
+}
+
+// Vibration: a running engine or a rough floor. Sinusoids of amplitude A have std A / sqrt(2); at
+// 1.4x the thresholds (accel 0.15 m/s^2, gyro 0.02 rad/s) the IMU is not quiet, at 0.7x it is, so the
+// thresholds are pinned to within a factor 2 and on the right axis (the per-axis max).
+TEST(Standstill, VibratingImuIsNotStatic) {
+  const StandstillOptions o;
+  auto vibrating = [&](double accel_factor, double gyro_factor, int axis) {
+    return [=](double t) {
+      Vec3 a(0.0, 0.0, kGravity), g = Vec3::Zero();
+      const double s = std::sqrt(2.0) * std::sin(2.0 * M_PI * 23.0 * t);
+      a(axis) += accel_factor * o.accel_std_max * s;
+      g(axis) += gyro_factor * o.gyro_std_max * s;
+      return std::make_pair(a, g);
+    };
+  };
+  const auto radar = [](double) { return Verdict::kStatic; };
+  for (int axis = 0; axis < 3; ++axis) {
+    StandstillDetector shaking_accel(o), shaking_gyro(o), humming(o);
+    feed(shaking_accel, 0.0, 2.0, vibrating(1.4, 0.0, axis), radar);
+    feed(shaking_gyro, 0.0, 2.0, vibrating(0.0, 1.4, axis), radar);
+    feed(humming, 0.0, 2.0, vibrating(0.7, 0.7, axis), radar);
+    EXPECT_FALSE(shaking_accel.isStatic(fromSeconds(1.995))) << "axis " << axis;
+    EXPECT_FALSE(shaking_gyro.isStatic(fromSeconds(1.995))) << "axis " << axis;
+    EXPECT_TRUE(humming.isStatic(fromSeconds(1.995))) << "axis " << axis;
+  }
+}
+
+// A standstill interrupted by motion restarts its duration.
+TEST(Standstill, DurationRestartsAfterMotion) {
+  StandstillDetector d{StandstillOptions{}};
+  const auto stat = [](double) { return Verdict::kStatic; };
+  feed(d, 0.0, 1.0, quietImu(0.02, 0.002, 8), stat);
+  EXPECT_GT(d.staticDuration(fromSeconds(0.995)), 0.6);
+  feed(d, 1.0, 1.5, quietImu(0.5, 0.05, 9), [](double) { return Verdict::kMoving; });
+  EXPECT_EQ(d.staticDuration(fromSeconds(1.495)), 0.0);
+  feed(d, 1.5, 3.0, quietImu(0.02, 0.002, 10), stat);
+  // Static again once the noisy samples have left the window (~1.9 s).
+  EXPECT_NEAR(d.staticDuration(fromSeconds(2.995)), 2.995 - 1.9, 0.05);
+}
+
+TEST(Standstill, OptionsValidation) {
+  EXPECT_EQ(StandstillOptions{}.validate(), "");
+  StandstillOptions o;
+  o.window_s = 0.0;
+  EXPECT_NE(o.validate().find("window_s"), std::string::npos);
+  o = {};
+  o.moving_speed = -1.0;
+  EXPECT_NE(o.validate().find("moving_speed"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mrio
