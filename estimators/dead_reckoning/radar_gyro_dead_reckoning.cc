@@ -11,12 +11,14 @@ void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
   v.section("ego_velocity", [&](OptionsVisitor& s) { visitOptions(s, o.ego_velocity); });
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.field("slot_window_s", o.slot_window_s);
+  v.field("max_accel", o.max_accel);
 }
 
 std::string DeadReckoningOptions::validate() const {
   for (const std::string& e : {ego_velocity.validate(), standstill.validate()})
     if (!e.empty()) return e;
-  if (!(slot_window_s >= 0.0 && slot_window_s < 0.1)) return "slot_window_s must be in [0, 0.1) s";
+  if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
+  if (!(max_accel > 0.0)) return "max_accel must be > 0";
   return "";
 }
 
@@ -24,7 +26,8 @@ RadarGyroDeadReckoning::RadarGyroDeadReckoning(const DeadReckoningOptions& optio
     : options_(options),
       imu_frontend_(rig.T_bi),
       ego_solver_(options.ego_velocity, rig),
-      standstill_(options.standstill) {
+      standstill_(options.standstill),
+      slots_(options.slot_window_s, static_cast<int>(rig.radars.size())) {
   const std::string e = options_.validate();
   if (!e.empty()) throw std::invalid_argument("dead-reckoning options: " + e);
 }
@@ -34,7 +37,7 @@ void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
   if (last_imu_ && imu.t <= last_imu_->t) return;
   standstill_.setGyroBias(b_g_, initialized_);
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
-  if (!slot_.empty() && imu.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
+  if (slots_.dueAt(imu.t)) processSlot();
   const bool is_static = standstill_.staticDuration(imu.t) >= options_.standstill.init_static_s;
   if (is_static) {
     // Standstill: the mean gyro is the bias; the mean specific force gives the tilt.
@@ -43,6 +46,7 @@ void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
     const double yaw = initialized_ ? yawOf(q_wb_) : 0.0;
     q_wb_ = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * tilt);
     v_b_.setZero();
+    last_velocity_t_ = imu.t;  // standing still is a known velocity
     if (!initialized_)
       notes_.push_back("initialised at t=" + formatTime(imu.t) + " on a detected standstill");
     initialized_ = true;
@@ -57,27 +61,31 @@ void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
 }
 
 void RadarGyroDeadReckoning::addRadarScan(const RadarScan& scan) {
-  if (!slot_.empty() && scan.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
-  slot_.push_back(scan);
+  if (slots_.closesBefore(scan)) processSlot();
+  slots_.add(scan, v_b_, last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - b_g_) : Eigen::Vector3d::Zero());
+  if (slots_.dueAt(scan.t)) processSlot();
 }
 
 void RadarGyroDeadReckoning::processSlot() {
   ScopedTimer timer(stats_, "radar_slot");
-  const Timestamp t_slot = slot_.front().t;
-  std::vector<const RadarScan*> scans;
-  for (const RadarScan& s : slot_) scans.push_back(&s);
+  const Timestamp t_slot = slots_.firstTime();
   const Eigen::Vector3d omega =
       last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - b_g_) : Eigen::Vector3d::Zero();
-  EgoVelocityResult ego = ego_solver_.solve(scans, omega, &stats_);
-  slot_.clear();
+  EgoVelocityResult ego = ego_solver_.solve(slots_.take(v_b_, &slot_storage_), &stats_);
   using Verdict = StandstillDetector::RadarVerdict;
-  const bool moving =
-      ego.status == EgoVelocityResult::Status::kOk && ego.v_b.norm() > options_.standstill.moving_speed;
+  // Plausibility instead of a filter: no vehicle changes speed faster than max_accel (a standing
+  // robot that sees only walking people gets their velocity from the solve).
+  const double dt = last_velocity_t_ ? std::max(toSeconds(t_slot - last_velocity_t_), 0.1) : 1e9;
+  const bool plausible = (ego.v_b - v_b_).norm() < options_.max_accel * dt + 0.2;
+  if (ego.ok() && !plausible) stats_.count("radar/implausible_velocity");
+  if (ego.ok() && plausible) last_velocity_t_ = t_slot;
+  const bool moving = plausible && ego.status == EgoVelocityResult::Status::kOk &&
+                      ego.v_b.norm() > options_.standstill.moving_speed;
   standstill_.addRadar(t_slot, ego.status == EgoVelocityResult::Status::kStatic ? Verdict::kStatic
                                : moving                                         ? Verdict::kMoving
                                                                                 : Verdict::kNone);
   if (!initialized_) return;
-  if (ego.ok()) v_b_ = ego.v_b;
+  if (ego.ok() && plausible) v_b_ = ego.v_b;
   EstimatorOutput out;
   out.state.t = last_imu_ ? last_imu_->t : 0;
   out.state.q_wb = q_wb_;
@@ -94,7 +102,7 @@ void RadarGyroDeadReckoning::processSlot() {
 }
 
 void RadarGyroDeadReckoning::finish() {
-  if (!slot_.empty()) processSlot();
+  if (!slots_.empty()) processSlot();
 }
 
 std::vector<EstimatorOutput> RadarGyroDeadReckoning::takeOutputs() {

@@ -134,14 +134,24 @@ EgoVelocitySolver::EgoVelocitySolver(const EgoVelocityOptions& options, const Ri
 
 EgoVelocityResult EgoVelocitySolver::solve(const std::vector<const RadarScan*>& slot,
                                            const Eigen::Vector3d& omega_b, RunStats* stats) {
+  std::vector<SlotScan> scans;
+  scans.reserve(slot.size());
+  for (const RadarScan* s : slot) scans.push_back({s, omega_b, Eigen::Vector3d::Zero()});
+  return solve(scans, stats);
+}
+
+EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, RunStats* stats) {
   std::vector<Row> rows;
-  for (const RadarScan* scan : slot) {
+  for (const SlotScan& entry : slot) {
+    const RadarScan* scan = entry.scan;
     if (scan->radar_id < 0 || scan->radar_id >= static_cast<int>(rig_.radars.size()))
       throw std::out_of_range("radar scan with radar_id " + std::to_string(scan->radar_id) +
                               " outside the rig's " + std::to_string(rig_.radars.size()) + " radars");
     const RadarExtrinsic& radar = rig_.radars[static_cast<std::size_t>(scan->radar_id)];
     const Eigen::Matrix3d R_br = radar.T_br.R();
-    const Eigen::Vector3d lever_velocity_b = omega_b.cross(radar.T_br.p);
+    // Doppler of a static target: v_d = -d_b . (v_b(t_scan) + omega x p_br), with
+    // v_b(t_scan) = v_b(t_ref) + offset; everything but v_b(t_ref) moves to the measurement side.
+    const Eigen::Vector3d known_velocity_b = entry.omega_b.cross(radar.T_br.p) + entry.velocity_offset_b;
     for (const RadarPoint& p : filterPoints(radar, scan->points, stats)) {
       const Eigen::Vector3d d_r = p.p_r / p.p_r.norm();
       const Eigen::Vector3d d_b = R_br * d_r;
@@ -149,7 +159,7 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<const RadarScan*>& 
       const double az = std::atan2(d_r.y(), d_r.x()), el = std::asin(std::clamp(d_r.z(), -1.0, 1.0));
       const Eigen::Vector3d t_az(-std::sin(az), std::cos(az), 0.0);
       const Eigen::Vector3d t_el(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az), std::cos(el));
-      rows.push_back({-d_b, p.doppler + d_b.dot(lever_velocity_b), (radar.T_br * p.p_r).cast<float>(),
+      rows.push_back({-d_b, p.doppler + d_b.dot(known_velocity_b), (radar.T_br * p.p_r).cast<float>(),
                       R_br * t_az, R_br * t_el});
     }
   }

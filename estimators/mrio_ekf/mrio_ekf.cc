@@ -50,7 +50,7 @@ std::string MrioEkfOptions::validate() const {
   for (const std::string& e :
        {ego_velocity.validate(), stage1.validate(), stage2.validate(), standstill.validate()})
     if (!e.empty()) return e;
-  if (!(slot_window_s >= 0.0 && slot_window_s < 0.1)) return "slot_window_s must be in [0, 0.1) s";
+  if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
   if (!(dynamic_init_gyro_bias_sigma > 0.0)) return "dynamic_init_gyro_bias_sigma must be > 0";
   if (!(max_imu_gap_s > 0.0)) return "max_imu_gap_s must be > 0";
@@ -74,7 +74,8 @@ MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
       stage1_(options.stage1),
       stage2_2d_(options.stage2),
       stage2_3d_(options.stage2),
-      mode_3d_(options.stage2.mode == "3d") {
+      mode_3d_(options.stage2.mode == "3d"),
+      slots_(options.slot_window_s, static_cast<int>(rig.radars.size())) {
   if (rig.radars.empty()) throw std::invalid_argument("mrio-ekf: the rig has no radar");
 }
 
@@ -87,7 +88,7 @@ void MrioEkf::addImu(const ImuSample& raw) {
   stats_.count("imu/samples");
   standstill_.setGyroBias(stage1_.gyroBias(), initialized());
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
-  if (!slot_.empty() && imu.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
+  if (slots_.dueAt(imu.t)) processSlot();
   if (!initialized()) {
     tryInitialize(nullptr);
     last_imu_ = imu;
@@ -134,17 +135,15 @@ void MrioEkf::addRadarScan(const RadarScan& scan) {
                                 std::to_string(rig_.radars.size()) + " radars");
   stats_.count("radar/scans");
   stats_.count("radar/points", static_cast<std::int64_t>(scan.points.size()));
-  if (!slot_.empty() && scan.t > slot_.front().t + fromSeconds(options_.slot_window_s)) processSlot();
-  if (slot_.empty()) {
-    slot_v1_pred_ = stage1_.v_b();
-    slot_v2_pred_ = stage2_3d_.v_b();
-    slot_s2_pred_ = stage2_2d_.speed();
-  }
-  slot_.push_back(scan);
+  if (slots_.closesBefore(scan)) processSlot();
+  const Eigen::Vector3d omega_b =
+      last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();
+  slots_.add(scan, stage1_.v_b(), omega_b);
+  if (slots_.dueAt(scan.t)) processSlot();
 }
 
 void MrioEkf::finish() {
-  if (!slot_.empty()) processSlot();
+  if (!slots_.empty()) processSlot();
 }
 
 std::vector<EstimatorOutput> MrioEkf::takeOutputs() {
@@ -155,17 +154,14 @@ std::vector<EstimatorOutput> MrioEkf::takeOutputs() {
 
 void MrioEkf::processSlot() {
   ScopedTimer slot_timer(stats_, "radar_slot");
-  const Timestamp t_slot = slot_.front().t;
-  std::vector<const RadarScan*> scans;
-  for (const RadarScan& s : slot_) scans.push_back(&s);
-  const Eigen::Vector3d omega_b =
-      last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();
+  const Timestamp t_slot = slots_.firstTime();
+  // Every scan is referred to the current time with the filter's predicted velocity change.
+  const std::vector<SlotScan> scans = slots_.take(stage1_.v_b(), &slot_storage_);
   EgoVelocityResult ego;
   {
     ScopedTimer timer(stats_, "ego_velocity");
-    ego = ego_solver_.solve(scans, omega_b, &stats_);
+    ego = ego_solver_.solve(scans, &stats_);
   }
-  slot_.clear();
   stats_.count("radar/slots");
   stats_.count(std::string("ego_velocity/") + toString(ego.status));
 
@@ -174,6 +170,13 @@ void MrioEkf::processSlot() {
   if (ego.status == EgoVelocityResult::Status::kStatic) verdict = Verdict::kStatic;
   if (ego.status == EgoVelocityResult::Status::kOk && ego.v_b.norm() > options_.standstill.moving_speed)
     verdict = Verdict::kMoving;
+  // A radar that says "moving" against the filter (e.g. only pedestrians in view of a standing
+  // robot, static clutter removal having deleted the walls) has no vote on standstill.
+  if (verdict == Verdict::kMoving && initialized() && options_.stage1.velocity_gate_chi2 > 0.0 &&
+      stage1_.velocityNis(ego.v_b, ego.cov) > options_.stage1.velocity_gate_chi2) {
+    verdict = Verdict::kNone;
+    stats_.count("radar/moving_verdict_rejected");
+  }
   standstill_.addRadar(t_slot, verdict);
 
   if (!initialized()) {
@@ -205,16 +208,16 @@ void MrioEkf::processSlot() {
       ego.cov = Eigen::Matrix3d::Identity() * s * s;
       stats_.count("radar/zero_velocity_updates");
     }
-    if (stage1_.updateBodyVelocity(ego.v_b, ego.cov, slot_v1_pred_)) {
+    if (stage1_.updateBodyVelocity(ego.v_b, ego.cov, stage1_.v_b())) {
       stats_.count("stage1/velocity_updates");
     } else {
       stats_.count("stage1/velocity_gated");
     }
     bool accepted;
     if (mode_3d_) {
-      accepted = stage2_3d_.updateBodyVelocity(ego.v_b, ego.cov, slot_v2_pred_);
+      accepted = stage2_3d_.updateBodyVelocity(ego.v_b, ego.cov, stage2_3d_.v_b());
     } else {
-      accepted = stage2_2d_.updateSpeed(ego.v_b.x() + stage2_2d_.speed() - slot_s2_pred_, ego.cov(0, 0));
+      accepted = stage2_2d_.updateSpeed(ego.v_b.x(), ego.cov(0, 0));
     }
     stats_.count(accepted ? "stage2/velocity_updates" : "stage2/velocity_gated");
   }

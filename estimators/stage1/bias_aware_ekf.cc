@@ -105,13 +105,24 @@ void BiasAwareEkf::update(const Eigen::Matrix<double, M, 1>& innovation,
   b_g_ += dx.template segment<3>(kBg);
 }
 
-bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R,
-                                      const Vec3& v_b_predicted_at_measurement, double* nis) {
-  if (!initialized_) return false;
+Eigen::Matrix<double, 3, 12> BiasAwareEkf::bodyVelocityJacobian() const {
   const Mat3 R_wb = q_wb_.toRotationMatrix();
   Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
   H.block<3, 3>(0, kTheta) = skew(R_wb.transpose() * v_w_);
   H.block<3, 3>(0, kVel) = R_wb.transpose();
+  return H;
+}
+
+double BiasAwareEkf::velocityNis(const Vec3& z_b, const Mat3& R) const {
+  const Eigen::Matrix<double, 3, 12> H = bodyVelocityJacobian();
+  const Vec3 innovation = z_b - v_b();
+  return innovation.dot((H * P_ * H.transpose() + R).ldlt().solve(innovation));
+}
+
+bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R,
+                                      const Vec3& v_b_predicted_at_measurement, double* nis) {
+  if (!initialized_) return false;
+  const Eigen::Matrix<double, 3, 12> H = bodyVelocityJacobian();
   const Vec3 innovation = z_b - v_b_predicted_at_measurement;
   const Mat3 S = H * P_ * H.transpose() + R;
   const double chi2 = innovation.dot(S.ldlt().solve(innovation));

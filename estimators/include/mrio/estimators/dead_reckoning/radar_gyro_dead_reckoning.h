@@ -6,6 +6,7 @@
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
 #include "mrio/estimators/estimator.h"
@@ -15,7 +16,8 @@ namespace mrio {
 struct DeadReckoningOptions {
   EgoVelocityOptions ego_velocity;
   StandstillOptions standstill;
-  double slot_window_s = 0.025;
+  double slot_window_s = 0.095;
+  double max_accel = 5.0;  ///< [m/s^2] radar velocities implying more are ignored
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o);
@@ -43,7 +45,9 @@ class RadarGyroDeadReckoning : public Estimator {
   Eigen::Vector3d p_w_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d v_b_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d b_g_ = Eigen::Vector3d::Zero();
-  std::vector<RadarScan> slot_;
+  Timestamp last_velocity_t_ = 0;
+  RadarSlotAssembler slots_;
+  std::vector<RadarScan> slot_storage_;
   std::vector<EstimatorOutput> outputs_;
   RunStats stats_;
   std::vector<std::string> notes_;

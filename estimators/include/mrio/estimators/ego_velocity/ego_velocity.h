@@ -85,6 +85,14 @@ struct EgoVelocityResult {
 };
 const char* toString(EgoVelocityResult::Status status);
 
+/// One scan of a slot with what the solve needs to refer it to the slot's reference time.
+struct SlotScan {
+  const RadarScan* scan = nullptr;
+  Eigen::Vector3d omega_b = Eigen::Vector3d::Zero();  ///< body rate at the scan's time (lever arm)
+  /// v_b(scan time) - v_b(reference time), predicted by the filter; zero for a single time.
+  Eigen::Vector3d velocity_offset_b = Eigen::Vector3d::Zero();
+};
+
 class EgoVelocitySolver {
  public:
   EgoVelocitySolver(const EgoVelocityOptions& options, const Rig& rig);  ///< throws if invalid
@@ -93,6 +101,9 @@ class EgoVelocitySolver {
   /// body angular rate (bias-corrected gyro) for the lever-arm term.
   EgoVelocityResult solve(const std::vector<const RadarScan*>& slot, const Eigen::Vector3d& omega_b,
                           RunStats* stats);
+  /// Joint solve over scans taken at different times: the result is v_b at the reference time
+  /// the offsets refer to.
+  EgoVelocityResult solve(const std::vector<SlotScan>& slot, RunStats* stats);
 
   const EgoVelocityOptions& options() const { return options_; }
 

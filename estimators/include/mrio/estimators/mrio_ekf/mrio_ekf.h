@@ -12,6 +12,7 @@
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
 #include "mrio/estimators/estimator.h"
@@ -27,7 +28,9 @@ struct MrioEkfOptions {
   Stage1Options stage1;
   Stage2Options stage2;
   StandstillOptions standstill;
-  double slot_window_s = 0.025;         ///< scans of different radars this close form one slot
+  /// Scans of different radars within this span form one slot (one joint solve, motion
+  /// compensated); a slot closes early once every radar is in. ~ one radar cycle.
+  double slot_window_s = 0.095;
   std::string heading_source = "gyro";  ///< "gyro" (Stage I yaw) or "ahrs" (IMU yaw, drift-compensated)
   double ahrs_tilt_sigma = 0.01;        ///< [rad] AHRS roll/pitch fused into Stage I when present; <= 0 off
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
@@ -77,10 +80,8 @@ class MrioEkf : public Estimator {
   double z_2d_ = 0.0;       ///< height integrated outside the 2d filter
 
   // Current slot: scans and the filter's predicted body velocity at its first scan.
-  std::vector<RadarScan> slot_;
-  Eigen::Vector3d slot_v1_pred_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d slot_v2_pred_ = Eigen::Vector3d::Zero();
-  double slot_s2_pred_ = 0.0;
+  RadarSlotAssembler slots_;
+  std::vector<RadarScan> slot_storage_;
 
   // Gyro accumulated since the last slot (zero-rate updates during standstill).
   Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();

@@ -55,6 +55,8 @@ class BiasAwareEkf {
   bool updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement,
                           double* nis = nullptr);
   /// Standstill: v = 0 and the mean gyro over `n_samples` samples equals the gyro bias.
+  /// Normalised innovation squared of a body-velocity measurement against the current state.
+  double velocityNis(const Vec3& z_b, const Mat3& R) const;
   void updateZeroVelocity();
   /// AHRS roll/pitch: the measured up direction in the body frame, R_wb_ahrs^T e_z. Its yaw is
   /// not used (it drifts without a magnetometer).
@@ -73,6 +75,7 @@ class BiasAwareEkf {
   const Stage1Options& options() const { return options_; }
 
  private:
+  Eigen::Matrix<double, 3, 12> bodyVelocityJacobian() const;
   template <int M>
   void update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,
               const Eigen::Matrix<double, M, M>& R);
