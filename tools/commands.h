@@ -7,5 +7,6 @@ void registerRunCommand(CLI::App& app);
 void registerEvalCommand(CLI::App& app);
 void registerBenchCommand(CLI::App& app);
 void registerCompareCommand(CLI::App& app);
+void registerDemoCommand(CLI::App& app);
 void registerSimCommand(CLI::App& app);
 }  // namespace mrio

@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   mrio::registerSimCommand(app);
   mrio::registerBenchCommand(app);
   mrio::registerCompareCommand(app);
+  mrio::registerDemoCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

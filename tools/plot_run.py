@@ -2,7 +2,10 @@
 """Plots MRIO run folders (written by `mrio run`): top-down trajectories over the radar map,
 height, velocity against the radar ego-velocity, and the accelerometer offset estimate.
 
-    /usr/bin/python3 tools/plot_run.py OUT.png RUN_DIR [RUN_DIR ...] [--gt GT.tum] [--title T]
+    /usr/bin/python3 tools/plot_run.py OUT.png RUN_DIR [RUN_DIR ...] [--gt GT.tum] [--truth SIM.json] [--title T]
+
+With --gt, the position error over distance (errors.csv, written by `mrio compare`); with --truth
+(the sidecar JSON of `mrio sim`), the true accelerometer bias next to the estimates.
 
 Uses Debian's python3-matplotlib and python3-numpy (run it with /usr/bin/python3).
 """
@@ -51,11 +54,12 @@ def main():
     ap.add_argument("out")
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--gt")
+    ap.add_argument("--truth", help="sidecar JSON of mrio sim (true bias history)")
     ap.add_argument("--title", default="")
     args = ap.parse_args()
 
-    fig, ax = plt.subplots(2, 2, figsize=(13, 10))
-    top, height, vel, bias = ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1]
+    fig, ax = plt.subplots(3, 2, figsize=(13, 14))
+    top, height, vel, bias, err, yaw = ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], ax[2, 0], ax[2, 1]
     gt = read_tum(args.gt) if args.gt else None
     t0 = None
     for i, run in enumerate(args.runs):
@@ -76,10 +80,31 @@ def main():
             ok = v["radar_ok"] > 0
             rs = np.sqrt(v["radar_vx_b"] ** 2 + v["radar_vy_b"] ** 2 + v["radar_vz_b"] ** 2)
             vel.plot(v["t"][ok] - t0, rs[ok], ".", ms=2, c="k", label="radar ego-velocity")
+        errors = os.path.join(run, "errors.csv")
+        if os.path.exists(errors):
+            e = read_csv(errors)
+            err.plot(e["distance"], e["error_2d"], label=name)
+            yaw.plot(e["distance"], e["yaw_error_deg"], label=name)
         b = read_csv(os.path.join(run, "bias.csv"))
+        if not np.any(b["bax"]) and not np.any(b["bay"]):
+            continue  # an estimator without an accelerometer offset
         for axis, c in zip("xyz", "rgb"):
             bias.plot(b["t"] - t0, b["ba" + axis], c, alpha=1.0 if i == 0 else 0.5,
                       label="%s b_a%s" % (name, axis) if i < 2 else None)
+    if args.truth:
+        import json
+
+        truth = json.load(open(args.truth))
+        hist = truth["bias_history"]
+        q = truth["rig"]["imu"]["T_bi"]["rotation_xyzw"]
+        x, y, z, w = q
+        R_bi = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        b_true = np.array(hist["accel"]) @ R_bi.T if hist["frame"] == "imu" else np.array(hist["accel"])
+        t_true = np.array(hist["t_s"]) + truth["t0_ns"] * 1e-9 - t0
+        for i, (axis, c) in enumerate(zip("xyz", "rgb")):
+            bias.plot(t_true, b_true[:, i], c + "--", lw=1, label="true b_a" + axis)
     if gt is not None:
         top.plot(gt[:, 1], gt[:, 2], "k--", lw=1, label="ground truth")
         height.plot(gt[:, 0] - t0, gt[:, 3], "k--", lw=1, label="ground truth")
@@ -92,7 +117,12 @@ def main():
     vel.set_xlabel("t [s]")
     vel.set_ylabel("speed [m/s]")
     bias.set_xlabel("t [s]")
-    bias.set_ylabel("accelerometer offset [m/s^2]")
+    bias.set_ylabel("accelerometer offset, body frame [m/s^2]")
+    err.set_xlabel("distance travelled [m]")
+    err.set_ylabel("2D position error [m]")
+    err.set_title("position error over distance")
+    yaw.set_xlabel("distance travelled [m]")
+    yaw.set_ylabel("yaw error [deg]")
     for a in ax.flat:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)

@@ -186,6 +186,9 @@ std::vector<std::string> plotComparison(const std::vector<CompareRow>& rows, con
     for (const CompareRow* r : list) cmd += " " + shellQuote(r->run_dir);
     if (!list.front()->run.ground_truth_path.empty())
       cmd += " --gt " + shellQuote(list.front()->run.ground_truth_path);
+    // `mrio sim` writes FILE.json beside FILE.bag with the true bias history.
+    const fs::path sidecar = fs::path(bag).replace_extension(".json");
+    if (fs::exists(sidecar)) cmd += " --truth " + shellQuote(sidecar.string());
     cmd += " --title " + shellQuote(bagStem(bag)) + " >/dev/null 2>&1";
     if (std::system(cmd.c_str()) == 0) {
       written.push_back(png);
