@@ -1,0 +1,76 @@
+// mrio-ekf end to end on short simulated tunnel loops (~38 m, seed 3): both IMU profiles, six radars
+// and the front radar alone, through the same bag -> run -> eval path a user takes.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "mrio/core/trajectory_metrics.h"
+#include "mrio/pipeline/compare.h"
+#include "mrio/sim/sim_io.h"
+#include "mrio/sim/simulator.h"
+
+namespace mrio {
+namespace {
+
+struct Case {
+  const char* imu;
+  const char* radars;
+  double max_rmse_2d;  ///< [m]
+  double max_rte_pct;
+};
+
+class SimulatedLoop : public ::testing::TestWithParam<Case> {};
+
+TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
+  const Case c = GetParam();
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("mrio_sim_e2e_" + std::string(c.imu) + "_" + c.radars);
+  std::filesystem::create_directories(dir);
+  sim::SimOptions o;
+  o.scenario = "tunnel_loop";
+  o.seed = 3;
+  o.duration_scale = 0.35;
+  o.imu = sim::loadNamedImuProfile(c.imu);
+  o.rig = sim::selectRadars(sim::loadSimRig(sim::findConfigFile("rig_six_radar.yaml")), c.radars);
+  const std::string bag = (dir / "loop.bag").string();
+  sim::writeOutputs(sim::simulate(o), bag);
+
+  CompareRequest req;
+  req.bags = {bag};
+  req.estimators = {"mrio-ekf", "dead-reckoning"};
+  req.out_dir = (dir / "runs").string();
+  req.plots = false;
+  const std::vector<CompareRow> rows = compareRuns(req);
+  ASSERT_EQ(rows.size(), 2u);
+  for (const CompareRow& r : rows) {
+    ASSERT_TRUE(r.run.ok) << r.estimator << ": " << r.run.error;
+    ASSERT_TRUE(r.errors.has_value()) << r.estimator << ": " << r.eval_error;
+    std::cout << c.imu << " / " << c.radars << " / " << r.estimator << ": 2D RMSE " << r.errors->rmse_2d
+              << " m, yaw RMSE " << r.errors->rmse_yaw_deg << " deg, RTE " << r.errors->rte_pct << " %, path "
+              << r.errors->gt_path_length << " m\n";
+  }
+  const TrajectoryErrors& ekf = *rows[0].errors;
+  const TrajectoryErrors& dr = *rows[1].errors;
+  EXPECT_NEAR(ekf.gt_path_length, 37.9, 1.0);
+  // Measured (seed 3): six radars 0.064 m (Pixhawk) / 0.051 m (VN-100), RTE 0.53 / 0.51 %; front radar
+  // only 0.27 / 0.29 m, RTE 2.3 / 2.2 %. The bounds are ~2x those. A Doppler sign error or a radar
+  // rotated 90 deg ends metres off; an ignored accelerometer offset of this size (0.05-0.35 m/s^2)
+  // integrated over the 0.1 s between radar slots, or a lever arm dropped in the 0.3 rad/s turns,
+  // each add several tenths of a metre on this loop.
+  EXPECT_LT(ekf.rmse_2d, c.max_rmse_2d);
+  EXPECT_LT(ekf.rte_pct, c.max_rte_pct);
+  EXPECT_LT(ekf.rmse_yaw_deg, 1.0);
+  // The EKF must beat the radar + gyro yardstick on the same data.
+  EXPECT_LT(ekf.rmse_2d, dr.rmse_2d);
+}
+
+INSTANTIATE_TEST_SUITE_P(ImuAndRadars, SimulatedLoop,
+                         ::testing::Values(Case{"pixhawk", "all", 0.13, 1.1}, Case{"vn100", "all", 0.11, 1.0},
+                                           Case{"pixhawk", "front", 0.55, 4.5},
+                                           Case{"vn100", "front", 0.6, 4.5}),
+                         [](const ::testing::TestParamInfo<Case>& info) {
+                           return std::string(info.param.imu) + "_" + info.param.radars;
+                         });
+
+}  // namespace
+}  // namespace mrio
