@@ -32,7 +32,9 @@ struct MrioEkfOptions {
   /// compensated); a slot closes early once every radar is in. ~ one radar cycle.
   double slot_window_s = 0.095;
   std::string heading_source = "gyro";  ///< "gyro" (Stage I yaw) or "ahrs" (IMU yaw, drift-compensated)
-  double ahrs_tilt_sigma = 0.01;        ///< [rad] AHRS roll/pitch fused into Stage I when present; <= 0 off
+  /// [rad] AHRS roll/pitch fused into Stage I when present (<= 0 off). Weak on purpose: an AHRS tilt
+  /// is accelerometer-derived, time-correlated and pulled by accelerations, not white noise at 10 Hz.
+  double ahrs_tilt_sigma = 0.05;
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
   double max_imu_gap_s = 0.1;                  ///< longer gaps are reported and bridged with one step
   bool output_imu_rate = false;                ///< also output a state at every IMU sample

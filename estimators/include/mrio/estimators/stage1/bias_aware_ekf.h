@@ -17,8 +17,8 @@ struct Stage1Options {
   // Continuous-time noise densities. Defaults suit MEMS IMUs of the Pixhawk / ADIS class;
   // the accelerometer offset walk is loose on purpose: it also absorbs temperature drift and
   // gravity-projection errors on slopes (the paper's point).
-  double accel_noise = 0.02;           ///< [m/s^2/sqrt(Hz)]
-  double gyro_noise = 0.002;           ///< [rad/s/sqrt(Hz)]
+  double accel_noise = 0.02;  ///< [m/s^2/sqrt(Hz)]
+  double gyro_noise = 5e-4;   ///< [rad/s/sqrt(Hz)] datasheets: 6e-5 (VN-100) to 2e-4 (ADIS16448), + vibration
   double accel_bias_walk = 2e-3;       ///< [m/s^3/sqrt(Hz)]
   double gyro_bias_walk = 2e-5;        ///< [rad/s^2/sqrt(Hz)]
   double init_accel_bias_sigma = 0.1;  ///< [m/s^2]
