@@ -12,6 +12,7 @@
 #include <limits>
 #include <random>
 
+#include "common/temp_dir.h"
 #include "mrio/drivers/bag_reader.h"
 #include "mrio/drivers/bag_writer.h"
 
@@ -23,23 +24,7 @@ using ::testing::AllOf;
 using ::testing::Contains;
 using ::testing::HasSubstr;
 
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = fs::temp_directory_path() /
-            ("mrio_test_drivers_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using TempDir = test::TempDir;
 
 Timestamp sec(double s) { return fromSeconds(s); }
 

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/temp_dir.h"
 #include "mrio/core/trajectory.h"
 #include "mrio/drivers/bag_reader.h"
 #include "mrio/pipeline/run_config.h"
@@ -16,20 +17,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() : path_(fs::temp_directory_path() / ("mrio_test_sim_" + std::to_string(::getpid()))) {
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using TempDir = test::TempDir;
 
 const TempDir& tempDir() {
   static const TempDir dir;
