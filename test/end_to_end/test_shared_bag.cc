@@ -1,6 +1,7 @@
 // mrio-ekf on the shared real recording (handheld TI IWR6843AOP + ADIS16448, a closed loop of
 // ~24 m, static for the first ~11.4 s and the last ~6.7 s). No ground truth: checked by physics.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -40,7 +41,10 @@ class SharedBag : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     if (!std::filesystem::exists(test::demoBag())) return;
-    out_dir_ = (std::filesystem::temp_directory_path() / "mrio_test_shared_bag").string();
+    // ctest runs each test in its own process, possibly in parallel: one folder per process.
+    out_dir_ =
+        (std::filesystem::temp_directory_path() / ("mrio_test_shared_bag_" + std::to_string(::getpid())))
+            .string();
     RunRequest req;
     req.bag = test::demoBag();
     req.config = loadRunConfig(test::sourceFile("config/ti_mmwave_demo.yaml"));

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "common/temp_dir.h"
 #include "mrio/core/trajectory_metrics.h"
 #include "mrio/pipeline/compare.h"
 #include "mrio/sim/sim_io.h"
@@ -23,9 +24,8 @@ class SimulatedLoop : public ::testing::TestWithParam<Case> {};
 
 TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
   const Case c = GetParam();
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("mrio_sim_e2e_" + std::string(c.imu) + "_" + c.radars);
-  std::filesystem::create_directories(dir);
+  const test::TempDir tmp("mrio_sim_e2e_" + std::string(c.imu) + "_" + c.radars);
+  const std::filesystem::path& dir = tmp.path();
   sim::SimOptions o;
   o.scenario = "tunnel_loop";
   o.seed = 3;
