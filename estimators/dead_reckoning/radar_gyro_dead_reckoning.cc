@@ -105,10 +105,4 @@ void RadarGyroDeadReckoning::finish() {
   if (!slots_.empty()) processSlot();
 }
 
-std::vector<EstimatorOutput> RadarGyroDeadReckoning::takeOutputs() {
-  std::vector<EstimatorOutput> out;
-  out.swap(outputs_);
-  return out;
-}
-
 }  // namespace mrio

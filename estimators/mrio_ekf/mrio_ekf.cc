@@ -146,12 +146,6 @@ void MrioEkf::finish() {
   if (!slots_.empty()) processSlot();
 }
 
-std::vector<EstimatorOutput> MrioEkf::takeOutputs() {
-  std::vector<EstimatorOutput> out;
-  out.swap(outputs_);
-  return out;
-}
-
 void MrioEkf::processSlot() {
   ScopedTimer slot_timer(stats_, "radar_slot");
   const Timestamp t_slot = slots_.firstTime();

@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/estimator_base.h"
 #include "mrio/estimators/common/imu_frontend.h"
 #include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
@@ -22,16 +23,13 @@ struct DeadReckoningOptions {
 };
 void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o);
 
-class RadarGyroDeadReckoning : public Estimator {
+class RadarGyroDeadReckoning : public EstimatorBase {
  public:
   RadarGyroDeadReckoning(const DeadReckoningOptions& options, const Rig& rig);
   std::string name() const override { return "dead-reckoning"; }
   void addImu(const ImuSample& imu) override;
   void addRadarScan(const RadarScan& scan) override;
   void finish() override;
-  std::vector<EstimatorOutput> takeOutputs() override;
-  const RunStats& stats() const override { return stats_; }
-  std::vector<std::string> notes() const override { return notes_; }
 
  private:
   void processSlot();
@@ -48,9 +46,6 @@ class RadarGyroDeadReckoning : public Estimator {
   Timestamp last_velocity_t_ = 0;
   RadarSlotAssembler slots_;
   std::vector<RadarScan> slot_storage_;
-  std::vector<EstimatorOutput> outputs_;
-  RunStats stats_;
-  std::vector<std::string> notes_;
 };
 
 }  // namespace mrio

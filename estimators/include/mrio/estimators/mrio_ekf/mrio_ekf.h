@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/estimator_base.h"
 #include "mrio/estimators/common/imu_frontend.h"
 #include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
@@ -42,16 +43,13 @@ struct MrioEkfOptions {
 };
 void visitOptions(OptionsVisitor& v, MrioEkfOptions& o);
 
-class MrioEkf : public Estimator {
+class MrioEkf : public EstimatorBase {
  public:
   MrioEkf(const MrioEkfOptions& options, const Rig& rig);  ///< throws on invalid options
   std::string name() const override { return "mrio-ekf"; }
   void addImu(const ImuSample& imu) override;
   void addRadarScan(const RadarScan& scan) override;
   void finish() override;
-  std::vector<EstimatorOutput> takeOutputs() override;
-  const RunStats& stats() const override { return stats_; }
-  std::vector<std::string> notes() const override { return notes_; }
 
   bool initialized() const { return stage1_.initialized(); }
   const BiasAwareEkf& stage1() const { return stage1_; }
@@ -91,10 +89,6 @@ class MrioEkf : public Estimator {
   // AHRS heading drift learned at standstills.
   double ahrs_yaw_offset_ = 0.0;
   std::optional<double> ahrs_static_yaw_;
-
-  std::vector<EstimatorOutput> outputs_;
-  RunStats stats_;
-  std::vector<std::string> notes_;
 };
 
 }  // namespace mrio
