@@ -86,19 +86,15 @@ void RadarGyroDeadReckoning::processSlot() {
                                                                                 : Verdict::kNone);
   if (!initialized_) return;
   if (ego.ok() && plausible) v_b_ = ego.v_b;
-  EstimatorOutput out;
-  out.state.t = last_imu_ ? last_imu_->t : 0;
-  out.state.q_wb = q_wb_;
-  out.state.p_wb = p_w_;
-  out.state.v_b = v_b_;
-  out.state.v_w = q_wb_ * v_b_;
-  out.state.gyro_bias = b_g_;
-  out.state.omega_b = omega;
-  out.state.has_radar_velocity = ego.ok();
-  out.state.radar_velocity_b = ego.v_b;
-  out.state.radar_velocity_cov = ego.cov;
-  out.inliers_b = std::move(ego.inliers_b);
-  outputs_.push_back(std::move(out));
+  NavState state;
+  state.t = last_imu_ ? last_imu_->t : 0;
+  state.q_wb = q_wb_;
+  state.p_wb = p_w_;
+  state.v_b = v_b_;
+  state.v_w = q_wb_ * v_b_;
+  state.gyro_bias = b_g_;
+  state.omega_b = omega;
+  emitSlotOutput(std::move(state), std::move(ego));
 }
 
 void RadarGyroDeadReckoning::finish() {

@@ -233,14 +233,9 @@ void MrioEkf::processSlot() {
   gyro_sum_.setZero();
   gyro_count_ = 0;
 
-  EstimatorOutput out;
-  out.state = currentState();
-  out.state.is_static = is_static;
-  out.state.has_radar_velocity = ego.ok();
-  out.state.radar_velocity_b = ego.v_b;
-  out.state.radar_velocity_cov = ego.cov;
-  out.inliers_b = std::move(ego.inliers_b);
-  outputs_.push_back(std::move(out));
+  NavState state = currentState();
+  state.is_static = is_static;
+  emitSlotOutput(std::move(state), std::move(ego));
 }
 
 void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
