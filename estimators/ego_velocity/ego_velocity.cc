@@ -4,7 +4,10 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+
+#include "mrio/estimators/common/doppler_bins.h"
 
 namespace mrio {
 
@@ -72,6 +75,9 @@ std::string EgoVelocityOptions::validate() const {
   if (!(direction_sigma > 0.0)) return "ego_velocity.direction_sigma must be > 0";
   if (!(azimuth_sigma >= 0.0 && elevation_sigma >= 0.0 && azimuth_sigma < 0.5 && elevation_sigma < 0.5))
     return "ego_velocity.azimuth_sigma and elevation_sigma must be in [0, 0.5) rad";
+  if (!(doppler_bin_sigma > 0.0)) return "ego_velocity.doppler_bin_sigma must be > 0";
+  if (!std::isfinite(doppler_quantization)) return "ego_velocity.doppler_quantization must be finite";
+  if (quantization_iterations < 0) return "ego_velocity.quantization_iterations must be >= 0";
   if (velocity_sigma_offset < 0.0) return "ego_velocity.velocity_sigma_offset must be >= 0";
   if (!(outlier_sigmas > 0.0)) return "ego_velocity.outlier_sigmas must be > 0";
   if (outlier_min_abs < 0.0) return "ego_velocity.outlier_min_abs must be >= 0";
@@ -127,7 +133,7 @@ std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vec
 }
 
 EgoVelocitySolver::EgoVelocitySolver(const EgoVelocityOptions& options, const Rig& rig)
-    : options_(options), rig_(rig), rng_(options.ransac_seed) {
+    : options_(options), rig_(rig), rng_(options.ransac_seed), detected_bin_(rig.radars.size(), 0.0) {
   const std::string err = options_.validate();
   if (!err.empty()) throw std::invalid_argument(err);
 }
@@ -152,7 +158,10 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, Ru
     // Doppler of a static target: v_d = -d_b . (v_b(t_scan) + omega x p_br), with
     // v_b(t_scan) = v_b(t_ref) + offset; everything but v_b(t_ref) moves to the measurement side.
     const Eigen::Vector3d known_velocity_b = entry.omega_b.cross(radar.T_br.p) + entry.velocity_offset_b;
-    for (const RadarPoint& p : filterPoints(radar, scan->points, stats)) {
+    const std::vector<RadarPoint> points = filterPoints(radar, scan->points, stats);
+    const double bin = quantizationOf(scan->radar_id, points);
+    if (stats && bin > 0.0) stats->count("ego_velocity/quantized_scans");
+    for (const RadarPoint& p : points) {
       const Eigen::Vector3d d_r = p.p_r / p.p_r.norm();
       const Eigen::Vector3d d_b = R_br * d_r;
       // Azimuth about the radar's z, elevation towards it (x boresight, y left, z up).
@@ -160,10 +169,67 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, Ru
       const Eigen::Vector3d t_az(-std::sin(az), std::cos(az), 0.0);
       const Eigen::Vector3d t_el(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az), std::cos(el));
       rows.push_back({-d_b, p.doppler + d_b.dot(known_velocity_b), (radar.T_br * p.p_r).cast<float>(),
-                      R_br * t_az, R_br * t_el});
+                      R_br * t_az, R_br * t_el, bin});
     }
   }
   return solveRows(rows, stats);
+}
+
+double EgoVelocitySolver::quantizationOf(int radar_id, const std::vector<RadarPoint>& points) {
+  if (options_.quantization_iterations == 0) return 0.0;
+  if (options_.doppler_quantization >= 0.0) return options_.doppler_quantization;
+  double& known = detected_bin_[static_cast<std::size_t>(radar_id)];
+  const double bin = detectDopplerBin(points, known);
+  if (bin > 0.0) known = bin;
+  return bin;
+}
+
+double EgoVelocitySolver::residualChi2(const std::vector<Row>& rows, const std::vector<int>& idx,
+                                       const Eigen::Vector3d& v) const {
+  const double sd2 = std::max(options_.doppler_bin_sigma, options_.doppler_sigma) *
+                     std::max(options_.doppler_bin_sigma, options_.doppler_sigma);
+  const double sa2 = options_.azimuth_sigma * options_.azimuth_sigma;
+  const double se2 = options_.elevation_sigma * options_.elevation_sigma;
+  double chi2 = 0.0;
+  for (int i : idx) {
+    const Row& r = rows[static_cast<std::size_t>(i)];
+    const double ta = r.t_az.dot(v), te = r.t_el.dot(v), e = r.h.dot(v) - r.y;
+    chi2 += e * e / (sd2 + r.bin * r.bin / 12.0 + sa2 * ta * ta + se2 * te * te);
+  }
+  return chi2;
+}
+
+bool EgoVelocitySolver::refineQuantized(const std::vector<Row>& rows, const std::vector<int>& idx,
+                                        Eigen::Vector3d* v, double* condition) const {
+  bool any = false;
+  for (int i : idx) any = any || rows[static_cast<std::size_t>(i)].bin > 0.0;
+  if (!any) return true;
+  std::vector<Row> expected = rows;
+  const double sd2 = options_.doppler_bin_sigma * options_.doppler_bin_sigma;
+  const double sa2 = options_.azimuth_sigma * options_.azimuth_sigma;
+  const double se2 = options_.elevation_sigma * options_.elevation_sigma;
+  for (int it = 0; it < options_.quantization_iterations; ++it) {
+    for (int i : idx) {
+      const Row& r = rows[static_cast<std::size_t>(i)];
+      if (!(r.bin > 0.0)) continue;
+      // E-step: mean of N(mu, s^2) given the value fell into [y - bin/2, y + bin/2]; s includes what
+      // the angle noise does to the Doppler at this speed.
+      const double mu = r.h.dot(*v);
+      const double ta = r.t_az.dot(*v), te = r.t_el.dot(*v);
+      const double s = std::sqrt(sd2 + sa2 * ta * ta + se2 * te * te);
+      expected[static_cast<std::size_t>(i)].y = binnedDopplerMean(r.y, r.bin, mu, s);
+    }
+    Eigen::Vector3d next;
+    if (!fit(expected, idx,
+             options_.method == EgoVelocityMethod::kRansac ? EgoVelocityMethod::kLeastSquares
+                                                           : options_.method,
+             &next, condition))
+      return false;
+    const double step = (next - *v).norm();
+    *v = next;
+    if (step < 1e-5) break;
+  }
+  return true;
 }
 
 bool EgoVelocitySolver::fit(const std::vector<Row>& rows, const std::vector<int>& idx,
@@ -296,7 +362,30 @@ EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, Run
   }
   if (solved && options_.method != gate_method && options_.method != EgoVelocityMethod::kRansac)
     solved = fit(rows, idx, options_.method, &v, &condition);
+  if (solved) solved = refineQuantized(rows, idx, &v, &condition);
   res.condition = condition;
+  const int dof = static_cast<int>(idx.size()) - 3;
+  // Not on standstill slots: their all-zero Doppler fits any noise level and would drag the median down.
+  if (solved && !looks_static && options_.residual_test_z > 0.0 && dof > 0) {
+    // Wilson-Hilferty quantile of chi-square with dof degrees of freedom.
+    const double c = 2.0 / (9.0 * dof);
+    const double quantile = dof * std::pow(1.0 - c + options_.residual_test_z * std::sqrt(c), 3);
+    // Against the median of chi2 / dof over past slots, so the test follows the noise actually seen
+    // (another radar, rougher ground) instead of trusting the configured sigmas.
+    // The margin (4x in variance, 2x in rms) keeps this a test for gross inconsistency only.
+    constexpr double kMargin = 4.0;
+    const double chi2 = residualChi2(rows, idx, v);
+    const double typical = std::exp(log_typical_chi2_per_dof_);
+    if (dof >= 3) {
+      // Sign steps on the log: a running median, with shrinking steps at first so it settles fast.
+      const double step = std::max(0.02, 1.0 / (1.0 + residual_tests_++));
+      log_typical_chi2_per_dof_ += chi2 > typical * dof ? step : -step;
+    }
+    if (chi2 > kMargin * quantile * typical) {
+      solved = false;
+      if (stats) stats->count("ego_velocity/residual_test_failed");
+    }
+  }
 
   if (stats) stats->count("reject/doppler_outlier", static_cast<std::int64_t>(rows.size() - idx.size()));
   if (!solved) {

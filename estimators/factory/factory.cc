@@ -4,11 +4,25 @@
 #include <map>
 #include <stdexcept>
 
+#include "mrio/estimators/window/mrio_window.h"
+
 namespace mrio {
 
 void visitOptions(OptionsVisitor& v, EstimatorSettings& s) {
   v.section("mrio_ekf", [&](OptionsVisitor& sub) { visitOptions(sub, s.mrio_ekf); });
   v.section("dead_reckoning", [&](OptionsVisitor& sub) { visitOptions(sub, s.dead_reckoning); });
+  v.section("ekf_rio", [&](OptionsVisitor& sub) { visitOptions(sub, s.ekf_rio); });
+  v.section("mrio_window", [&](OptionsVisitor& sub) { visitOptions(sub, s.mrio_window); });
+}
+
+std::string validate(const EstimatorSettings& s) {
+  const std::pair<const char*, std::string> checks[] = {{"mrio_ekf", s.mrio_ekf.validate()},
+                                                        {"dead_reckoning", s.dead_reckoning.validate()},
+                                                        {"ekf_rio", s.ekf_rio.validate()},
+                                                        {"mrio_window", s.mrio_window.validate()}};
+  for (const auto& [section, error] : checks)
+    if (!error.empty()) return std::string(section) + ": " + error;
+  return "";
 }
 
 namespace {
@@ -21,6 +35,10 @@ const std::map<std::string, Maker>& registry() {
        [](const EstimatorSettings& s, const Rig& rig) {
          return std::make_unique<RadarGyroDeadReckoning>(s.dead_reckoning, rig);
        }},
+      {"ekf-rio",
+       [](const EstimatorSettings& s, const Rig& rig) { return std::make_unique<EkfRio>(s.ekf_rio, rig); }},
+      {"mrio-window", [](const EstimatorSettings& s,
+                         const Rig& rig) { return std::make_unique<MrioWindow>(s.mrio_window, rig); }},
   };
   return makers;
 }

@@ -25,6 +25,10 @@ void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
   v.field("zero_doppler_abs", o.zero_doppler_abs);
   v.field("zero_fraction", o.zero_fraction);
   v.field("zero_min_points", o.zero_min_points);
+  v.field("doppler_quantization", o.doppler_quantization);
+  v.field("doppler_bin_sigma", o.doppler_bin_sigma);
+  v.field("quantization_iterations", o.quantization_iterations);
+  v.field("residual_test_z", o.residual_test_z);
   v.field("ransac_inlier_threshold", o.ransac_inlier_threshold);
   v.field("ransac_outlier_probability", o.ransac_outlier_probability);
   v.field("ransac_success_probability", o.ransac_success_probability);
@@ -151,6 +155,17 @@ void MrioEkf::processSlot() {
   const Timestamp t_slot = slots_.firstTime();
   // Every scan is referred to the current time with the filter's predicted velocity change.
   const std::vector<SlotScan> scans = slots_.take(stage1_.v_b(), &slot_storage_);
+  if (record_slots_) {
+    SlotRecord rec;
+    rec.t = t_filter_;
+    rec.gyro_bias = stage1_.gyroBias();
+    for (const SlotScan& s : scans) {
+      rec.scans.push_back(*s.scan);
+      rec.omega_b.push_back(s.omega_b);
+      rec.velocity_offset_b.push_back(s.velocity_offset_b);
+    }
+    slot_records_.push_back(std::move(rec));
+  }
   EgoVelocityResult ego;
   {
     ScopedTimer timer(stats_, "ego_velocity");
@@ -184,11 +199,17 @@ void MrioEkf::processSlot() {
   // The detector judges a 0.4 s window; the slot's own mean rate catches a turn starting inside it.
   const bool slot_turning =
       gyro_count_ > 0 && (gyro_sum_ / gyro_count_ - stage1_.gyroBias()).norm() > options_.standstill.max_rate;
-  const bool is_static = standstill_.isStatic(t_filter_) && !slot_turning;
-  if (is_static) {
+  BiasAwareEkf::StandstillUpdate standstill;
+  if (standstill_.isStatic(t_filter_) && !slot_turning) {
+    const Eigen::Vector3d mean_gyro =
+        gyro_count_ > 0 ? Eigen::Vector3d(gyro_sum_ / gyro_count_) : Eigen::Vector3d::Zero();
+    standstill = stage1_.updateStandstill(mean_gyro, gyro_count_);
+    if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
+    if (gyro_count_ > 0 && !standstill.rate) stats_.count("standstill/zero_rate_gated");
+  }
+  const bool is_static = standstill.velocity && (standstill.rate || gyro_count_ == 0);
+  if (standstill.velocity) {
     stats_.count("standstill/updates");
-    stage1_.updateZeroVelocity();
-    if (gyro_count_ > 0) stage1_.updateZeroRate(gyro_sum_ / gyro_count_, gyro_count_);
     if (mode_3d_) {
       stage2_3d_.updateZeroVelocity();
     } else {
@@ -255,11 +276,28 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
                  how.str());
     return;
   }
-  if (radar && radar->status == EgoVelocityResult::Status::kOk &&
-      radar->v_b.norm() > options_.standstill.moving_speed) {
+  if (!radar) return;
+  if (radar->status != EgoVelocityResult::Status::kOk ||
+      radar->v_b.norm() <= options_.standstill.moving_speed) {
+    moving_candidate_.reset();
+    return;
+  }
+  // One slot is no proof of motion (a ghost-dominated first scan of a robot at rest reads metres per
+  // second): the next slot must agree, to within both covariances and what 1 m/s^2 could change.
+  if (moving_candidate_) {
+    const double dt = toSeconds(t - moving_candidate_->t);
+    const Eigen::Vector3d d = radar->v_b - moving_candidate_->v_b;
+    const Eigen::Matrix3d S = radar->cov + moving_candidate_->cov + Eigen::Matrix3d::Identity() * dt * dt;
+    if (!(dt > 0.0 && dt <= 0.3 && d.dot(S.ldlt().solve(d)) <= 16.27)) moving_candidate_.reset();
+  }
+  if (!moving_candidate_) {
+    moving_candidate_ = MovingCandidate{t, radar->v_b, radar->cov};
+    return;
+  }
+  {
     std::ostringstream how;
     how << "initialised at t=" << formatTime(t)
-        << " while moving (no standstill before the first radar velocity); "
+        << " while moving (no standstill before two agreeing radar velocities); "
         << "gyro bias starts at zero";
     const Eigen::Quaterniond q =
         last_imu_->has_orientation ? level(last_imu_->q_wb) : attitudeFromGravity(standstill_.meanAccel());

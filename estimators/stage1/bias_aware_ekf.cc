@@ -19,6 +19,9 @@ void visitOptions(OptionsVisitor& v, Stage1Options& o) {
   v.field("zero_rate_sigma", o.zero_rate_sigma);
   v.field("velocity_gate_chi2", o.velocity_gate_chi2);
   v.field("max_gated_in_row", o.max_gated_in_row);
+  v.field("standstill_gate_chi2", o.standstill_gate_chi2);
+  v.field("zero_velocity_max_gated_in_row", o.zero_velocity_max_gated_in_row);
+  v.field("zero_rate_max_gated_in_row", o.zero_rate_max_gated_in_row);
 }
 
 std::string Stage1Options::validate() const {
@@ -27,6 +30,8 @@ std::string Stage1Options::validate() const {
                               init_velocity_sigma,   zero_velocity_sigma,  zero_rate_sigma};
   for (double x : positives)
     if (!(x > 0.0)) return "stage1: every noise and sigma must be > 0";
+  if (max_gated_in_row < 0 || zero_velocity_max_gated_in_row < 0 || zero_rate_max_gated_in_row < 0)
+    return "stage1: max_gated_in_row counts must be >= 0";
   return "";
 }
 
@@ -127,24 +132,60 @@ bool BiasAwareEkf::updateBodyVelocity(const Vec3& z_b, const Mat3& R,
   const Mat3 S = H * P_ * H.transpose() + R;
   const double chi2 = innovation.dot(S.ldlt().solve(innovation));
   if (nis) *nis = chi2;
-  // A run of rejections means the filter, not the radar, is off: take the next measurement.
   if (options_.velocity_gate_chi2 > 0.0 && chi2 > options_.velocity_gate_chi2 &&
-      ++gated_in_row_ <= options_.max_gated_in_row)
+      !velocity_gate_.forceRejected(z_b, R, options_.max_gated_in_row, options_.velocity_gate_chi2))
     return false;
-  gated_in_row_ = 0;
+  velocity_gate_.accepted();
   update<3>(innovation, H, R);
   return true;
 }
 
+double BiasAwareEkf::nis(const Vec3& innovation, const Eigen::Matrix<double, 3, 12>& H, const Mat3& R) const {
+  return innovation.dot((H * P_ * H.transpose() + R).ldlt().solve(innovation));
+}
+
 void BiasAwareEkf::updateZeroVelocity() {
   if (!initialized_) return;
-  const Vec3 v_b_now = v_b();
-  const Mat3 R_wb = q_wb_.toRotationMatrix();
-  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
-  H.block<3, 3>(0, kTheta) = skew(v_b_now);
-  H.block<3, 3>(0, kVel) = R_wb.transpose();
   const double s2 = options_.zero_velocity_sigma * options_.zero_velocity_sigma;
-  update<3>(-v_b_now, H, Mat3::Identity() * s2);
+  update<3>(-v_b(), bodyVelocityJacobian(), Mat3::Identity() * s2);
+}
+
+double BiasAwareEkf::zeroVelocityNis() const {
+  const double s2 = options_.zero_velocity_sigma * options_.zero_velocity_sigma;
+  return nis(-v_b(), bodyVelocityJacobian(), Mat3::Identity() * s2);
+}
+
+Eigen::Matrix<double, 3, 12> BiasAwareEkf::zeroRateJacobian() const {
+  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
+  H.block<3, 3>(0, kBg).setIdentity();
+  return H;
+}
+
+double BiasAwareEkf::zeroRateNis(const Vec3& mean_gyro_b, int n_samples) const {
+  if (n_samples <= 0) return 0.0;
+  const double s2 = options_.zero_rate_sigma * options_.zero_rate_sigma / n_samples;
+  return nis(mean_gyro_b - b_g_, zeroRateJacobian(), Mat3::Identity() * s2);
+}
+
+BiasAwareEkf::StandstillUpdate BiasAwareEkf::updateStandstill(const Vec3& mean_gyro_b, int n_samples) {
+  StandstillUpdate r;
+  if (!initialized_) return r;
+  const double gate = options_.standstill_gate_chi2;
+  const auto pass = [&](double chi2, int* in_row, int max_in_row) {
+    if (gate > 0.0 && chi2 > gate && ++*in_row <= max_in_row) return false;
+    *in_row = 0;
+    return true;
+  };
+  if (pass(zeroVelocityNis(), &zero_velocity_gated_in_row_, options_.zero_velocity_max_gated_in_row)) {
+    updateZeroVelocity();
+    r.velocity = true;
+  }
+  if (n_samples > 0 && pass(zeroRateNis(mean_gyro_b, n_samples), &zero_rate_gated_in_row_,
+                            options_.zero_rate_max_gated_in_row)) {
+    updateZeroRate(mean_gyro_b, n_samples);
+    r.rate = true;
+  }
+  return r;
 }
 
 void BiasAwareEkf::updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma) {
@@ -158,8 +199,7 @@ void BiasAwareEkf::updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma)
 
 void BiasAwareEkf::updateZeroRate(const Vec3& mean_gyro_b, int n_samples) {
   if (!initialized_ || n_samples <= 0) return;
-  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
-  H.block<3, 3>(0, kBg).setIdentity();
+  const Eigen::Matrix<double, 3, 12> H = zeroRateJacobian();
   const double s2 = options_.zero_rate_sigma * options_.zero_rate_sigma / n_samples;
   update<3>(mean_gyro_b - b_g_, H, Mat3::Identity() * s2);
 }

@@ -66,12 +66,13 @@ void PoseEkf2d::update(const Eigen::Matrix<double, 1, 4>& H, double innovation, 
 bool PoseEkf2d::updateSpeed(double z, double variance) {
   const double innovation = z - x_(2);
   const double S = P_(2, 2) + variance;
-  // 1-dof gate at p = 0.001 when the 3-dof gate is enabled; a run of rejections means the
-  // filter, not the radar, is off, so the next measurement is taken.
+  // 1-dof gate at p = 0.001 when the 3-dof gate is enabled; a run of rejections that agree with
+  // each other means the filter, not the radar, is off, so the next such measurement is taken.
   if (options_.velocity_gate_chi2 > 0.0 && innovation * innovation / S > 10.83 &&
-      ++gated_in_row_ <= options_.max_gated_in_row)
+      !speed_gate_.forceRejected(Eigen::Matrix<double, 1, 1>(z), Eigen::Matrix<double, 1, 1>(variance),
+                                 options_.max_gated_in_row, 10.83))
     return false;
-  gated_in_row_ = 0;
+  speed_gate_.accepted();
   applySpeed(innovation, variance);
   return true;
 }
@@ -117,9 +118,9 @@ bool PoseEkf3d::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v
   const Mat3 S = P_.block<3, 3>(3, 3) + R;
   if (options_.velocity_gate_chi2 > 0.0 &&
       innovation.dot(S.ldlt().solve(innovation)) > options_.velocity_gate_chi2 &&
-      ++gated_in_row_ <= options_.max_gated_in_row)
+      !velocity_gate_.forceRejected(z_b, R, options_.max_gated_in_row, options_.velocity_gate_chi2))
     return false;
-  gated_in_row_ = 0;
+  velocity_gate_.accepted();
   applyVelocity(innovation, R);
   return true;
 }

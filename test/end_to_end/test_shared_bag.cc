@@ -100,10 +100,10 @@ TEST_F(SharedBag, ClosesTheLoop) {
             << e.error_3d << " m, yaw " << e.yaw_error_deg << " deg\n";
   // The handheld loop is ~24 m (a wrong extrinsic rotation gives 130 m here).
   EXPECT_NEAR(e.path_length, 23.8, 1.0);
-  // Issue 2's target is <= 0.10 m (the published EKF-RIO ends 0.142 m off); measured 0.060 m.
+  // Issue 2's target is <= 0.10 m (the published EKF-RIO ends 0.142 m off); measured 0.065 m.
   // A dropped lever arm, a sign error or an ignored bias end metres away.
   EXPECT_LT(e.error_2d, 0.10);
-  // Yaw: gyro calibrated at the first standstill; measured -2.9 deg (EKF-RIO 1.7 deg).
+  // Yaw: gyro calibrated at the first standstill; measured -3.0 deg (EKF-RIO 1.7 deg).
   EXPECT_LT(std::abs(e.yaw_error_deg), 4.0);
 }
 

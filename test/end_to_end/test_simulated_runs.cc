@@ -52,8 +52,9 @@ TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
   const TrajectoryErrors& ekf = *rows[0].errors;
   const TrajectoryErrors& dr = *rows[1].errors;
   EXPECT_NEAR(ekf.gt_path_length, 37.9, 1.0);
-  // Measured (seed 3): six radars 0.064 m (Pixhawk) / 0.051 m (VN-100), RTE 0.53 / 0.51 %; front radar
-  // only 0.27 / 0.29 m, RTE 2.3 / 2.2 %. The bounds are ~2x those. A Doppler sign error or a radar
+  // Measured (seed 3): six radars 0.020 m (Pixhawk) / 0.039 m (VN-100), RTE 0.28 / 0.31 %; front radar
+  // only 0.20 / 0.21 m, RTE 2.0 / 2.0 % (before the Doppler-bin solve and the standstill gates: 0.064 /
+  // 0.051 m six radars, 0.27 / 0.29 m front). The bounds are ~2x those. A Doppler sign error or a radar
   // rotated 90 deg ends metres off; an ignored accelerometer offset of this size (0.05-0.35 m/s^2)
   // integrated over the 0.1 s between radar slots, or a lever arm dropped in the 0.3 rad/s turns,
   // each add several tenths of a metre on this loop.
@@ -62,12 +63,14 @@ TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
   EXPECT_LT(ekf.rmse_yaw_deg, 1.0);
   // The EKF must beat the radar + gyro yardstick on the same data.
   EXPECT_LT(ekf.rmse_2d, dr.rmse_2d);
+  EXPECT_LT(ekf.rmse_yaw_deg, dr.rmse_yaw_deg);
 }
 
 INSTANTIATE_TEST_SUITE_P(ImuAndRadars, SimulatedLoop,
-                         ::testing::Values(Case{"pixhawk", "all", 0.13, 1.1}, Case{"vn100", "all", 0.11, 1.0},
-                                           Case{"pixhawk", "front", 0.55, 4.5},
-                                           Case{"vn100", "front", 0.6, 4.5}),
+                         ::testing::Values(Case{"pixhawk", "all", 0.05, 0.6},
+                                           Case{"vn100", "all", 0.08, 0.65},
+                                           Case{"pixhawk", "front", 0.4, 4.0},
+                                           Case{"vn100", "front", 0.45, 4.0}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                            return std::string(info.param.imu) + "_" + info.param.radars;
                          });

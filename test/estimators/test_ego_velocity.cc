@@ -153,7 +153,10 @@ TEST_P(EgoVelocityMethods, DroppingTheLeverArmIsVisiblyWrong) {
   const Rig rig = fourRadarRig();
   std::mt19937 rng(2);
   const std::vector<RadarScan> scans = staticScans(rig, kVb, kOmega, {}, rng);
-  EgoVelocitySolver solver(optionsFor(GetParam()), rig);
+  // The residual test may flag these solves; here the error itself is measured.
+  EgoVelocityOptions o = optionsFor(GetParam());
+  o.residual_test_z = 0.0;
+  EgoVelocitySolver solver(o, rig);
   const EgoVelocityResult no_lever = solver.solve(slotOf(scans), Eigen::Vector3d::Zero(), nullptr);
   const EgoVelocityResult flipped = solver.solve(slotOf(scans), -kOmega, nullptr);
   ASSERT_TRUE(no_lever.ok());
@@ -221,6 +224,7 @@ TEST_P(EgoVelocityOutliers, MovingPeopleAreRejected) {
   if (GetParam() == EgoVelocityMethod::kLeastSquares) {
     EgoVelocityOptions o = optionsFor(GetParam());
     o.outlier_iterations = 0;
+    o.residual_test_z = 0.0;  // it would refuse this solve; the point here is how far off it is
     EgoVelocitySolver plain(o, rig);
     const EgoVelocityResult bad = plain.solve(slotOf(scans), kOmega, nullptr);
     ASSERT_TRUE(bad.ok());
@@ -562,6 +566,80 @@ TEST(EgoVelocity, ErrorsInVariablesSolveHasSmallerBiasThanLeastSquares) {
   ::testing::Test::RecordProperty("eiv_bias_pct", std::to_string(100.0 * b.eiv));
   EXPECT_LT(std::abs(b.eiv), std::abs(b.ls) / 3.0) << b.text;
   EXPECT_GT(std::abs(b.ls - b.eiv), 10.0 * b.ls_se) << b.text;
+}
+
+// Doppler rounded to TI-like bins (0.1249 m/s) after 0.03 m/s of noise: too little noise to dither the
+// rounding, so least squares on the binned values is biased by a speed-dependent amount (where the
+// true Doppler values fall within their bins). Solving for the intervals (EM on the conditional
+// means) must remove most of it. Forward 0.2 / 0.25 / 0.3 m/s (a robot slowing into a corner or a
+// stop), 2 / 5 deg angle noise as the solver assumes, 300 slots of 4 x 15 points each. Measured
+// (seed 11): plain -1.52 / +1.52 / -0.92 %, intervals -0.12 / +0.68 / -0.17 %. Bounds: plain beyond
+// 0.5 % at every speed (the effect is there), intervals below half of plain in sum.
+TEST(EgoVelocity, QuantisedDopplerIsSolvedAsIntervals) {
+  const Rig rig = fourRadarRig();
+  const Eigen::Vector3d omega = Eigen::Vector3d::Zero();
+  const double bin = 0.1249;
+  SceneOptions so;
+  so.points_per_radar = 15;
+  so.doppler_sigma = 0.03;
+  so.azimuth_sigma = 2.0 * kDeg;
+  so.elevation_sigma = 5.0 * kDeg;
+  EgoVelocityOptions plain = optionsFor(EgoVelocityMethod::kLeastSquares);
+  plain.quantization_iterations = 0;
+  std::mt19937 rng(11);
+  RunStats stats;
+  double sum_abs_plain = 0.0, sum_abs_em = 0.0;
+  for (const double speed : {0.2, 0.25, 0.3}) {
+    EgoVelocitySolver solver_plain(plain, rig);
+    EgoVelocitySolver solver_em(optionsFor(EgoVelocityMethod::kLeastSquares), rig);
+    const Eigen::Vector3d v_b(speed, 0.0, 0.0);
+    double sum_plain = 0.0, sum_em = 0.0;
+    const int n = 300;
+    for (int trial = 0; trial < n; ++trial) {
+      std::vector<RadarScan> scans = staticScans(rig, v_b, omega, so, rng);
+      for (RadarScan& s : scans)
+        for (RadarPoint& p : s.points) p.doppler = bin * std::round(p.doppler / bin);
+      const EgoVelocityResult a = solver_plain.solve(slotOf(scans), omega, nullptr);
+      const EgoVelocityResult b = solver_em.solve(slotOf(scans), omega, &stats);
+      ASSERT_EQ(a.status, Status::kOk);
+      ASSERT_EQ(b.status, Status::kOk);
+      sum_plain += a.v_b.x() / speed - 1.0;
+      sum_em += b.v_b.x() / speed - 1.0;
+    }
+    const double bias_plain = sum_plain / n, bias_em = sum_em / n;
+    std::cout << speed << " m/s, speed bias on binned Doppler: plain " << 100.0 * bias_plain
+              << " %, intervals " << 100.0 * bias_em << " %\n";
+    EXPECT_GT(std::abs(bias_plain), 0.005) << speed;
+    sum_abs_plain += std::abs(bias_plain);
+    sum_abs_em += std::abs(bias_em);
+  }
+  EXPECT_GT(stats.counter("ego_velocity/quantized_scans"), 0);
+  EXPECT_LT(sum_abs_em, 0.5 * sum_abs_plain);
+}
+
+// A slot whose points do not fit one ego-motion (random Doppler: people and ghosts only) fails the
+// residual test instead of becoming a confident wrong velocity; the next clean slot is solved again.
+TEST(EgoVelocity, InconsistentSlotFailsTheResidualTest) {
+  const Rig rig = fourRadarRig();
+  SceneOptions so;
+  so.points_per_radar = 10;
+  so.doppler_sigma = 0.05;
+  EgoVelocitySolver solver(optionsFor(EgoVelocityMethod::kLeastSquares), rig);
+  std::mt19937 rng(12);
+  for (int i = 0; i < 30; ++i)
+    ASSERT_EQ(solver.solve(slotOf(staticScans(rig, kVb, kOmega, so, rng)), kOmega, nullptr).status,
+              Status::kOk);
+  std::vector<RadarScan> junk = staticScans(rig, kVb, kOmega, so, rng);
+  std::uniform_real_distribution<double> doppler(-1.5, 1.5);
+  for (RadarScan& s : junk)
+    for (RadarPoint& p : s.points) p.doppler = doppler(rng);
+  RunStats stats;
+  EXPECT_EQ(solver.solve(slotOf(junk), kOmega, &stats).status, Status::kDegenerate);
+  EXPECT_EQ(stats.counter("ego_velocity/residual_test_failed"), 1);
+  const EgoVelocityResult clean =
+      solver.solve(slotOf(staticScans(rig, kVb, kOmega, so, rng)), kOmega, nullptr);
+  ASSERT_EQ(clean.status, Status::kOk);
+  EXPECT_LT((clean.v_b - kVb).norm(), 0.1);
 }
 
 TEST(EgoVelocity, OptionsValidationAndNames) {

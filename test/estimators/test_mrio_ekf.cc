@@ -305,17 +305,16 @@ TEST_P(MrioEkfCircle, TracksTheCircleAfterAShortStandstill) { checkCircleRun(Get
 
 // The same circle with a gentle start: 2 s to reach 0.5 m/s. For ~0.5 s the robot creeps below the
 // detector's moving_speed (0.08 m/s) while already turning at up to 0.016 rad/s with a quiet IMU, so
-// the slots are taken as standstill and updateZeroRate() feeds that yaw rate into the gyro bias:
-// measured z bias 4.85e-3 against 4.0e-3 (error 8.5e-4 rad/s), final 2D error 0.32 m instead of 0.01.
-// The creep is ambiguous for a while whatever the fix, so the bounds are relaxed to 5e-4 rad/s and
-// 0.15 m (a rotation check on the slot's mean gyro, |mean - b_g| > 0.005 rad/s -> not static, gave
-// 1.1e-4 / 1.1e-4 / 3.1e-4 rad/s and 0.063 / 0.058 / 0.095 m in a scratch copy).
+// the slots look like standstill; fed to the zero-rate update, that yaw rate went into the gyro bias
+// (measured before the standstill gates: z bias error 8.5e-4 rad/s, final 2D error 0.32 m). The
+// chi-square gates on the zero-rate and zero-velocity pseudo-measurements refuse those slots:
+// measured 6.6e-5 rad/s and 0.015 m (3d), so the bounds are those of the short-standstill test above.
 TEST_P(MrioEkfCircle, GentleStartDoesNotCorruptTheGyroBias) {
   CircleRun run;
   run.ramp = 2.0;
   CircleChecks checks;
-  checks.max_final_2d = 0.15;
-  checks.max_gyro_bias_z_error = 5e-4;
+  checks.max_final_2d = 0.1;
+  checks.max_gyro_bias_z_error = 3e-4;
   checkCircleRun(GetParam(), run, checks);
 }
 

@@ -255,6 +255,53 @@ TEST(Stage1, VelocityGateRejectsOutlierAndRecoversAfterARun) {
   EXPECT_TRUE(ekf.updateBodyVelocity(ekf.v_b(), R, ekf.v_b()));
 }
 
+// Rejected measurements that disagree with each other (a turn on the spot that leaves mostly people
+// and ghosts) say the radar is off, not the filter: however long the run, none of them is taken.
+TEST(Stage1, VelocityGateTakesARunOnlyWhenItAgreesWithItself) {
+  Stage1Options o;
+  BiasAwareEkf ekf(o);
+  ekf.initialize(Eigen::Quaterniond::Identity(), Vec3::Zero(), Vec3::Zero(), 0.01);
+  const Eigen::Matrix3d R = Eigen::Matrix3d::Identity() * 0.04 * 0.04;
+  for (int i = 0; i < 4 * o.max_gated_in_row; ++i) {
+    const Vec3 z = (i % 2 == 0 ? 1.0 : -1.0) * Vec3(2.0, 1.0, -1.0);
+    EXPECT_FALSE(ekf.updateBodyVelocity(z, R, ekf.v_b())) << "scattered rejection " << i;
+  }
+  EXPECT_LT(ekf.v_b().norm(), 0.05);
+}
+
+// Standstill pseudo-measurements are gated. With a calibrated gyro bias (sigma ~1e-4 rad/s), a slot
+// whose mean rate is 4e-3 rad/s above it (a slow pivot, under the detector's 5e-3 threshold) is
+// 13 sigma off and must not reach the bias; one at 1e-4 rad/s passes. Likewise zero velocity while
+// the filter is sure it rolls at 0.1 m/s (a robot coasting to a stop below the radar's Doppler bin).
+TEST(Stage1, StandstillGateKeepsSlowTurnsAndCreepOutOfTheBias) {
+  Stage1Options o;
+  BiasAwareEkf ekf(o);
+  const Vec3 b_g(1e-3, -2e-3, 5e-4);
+  ekf.initialize(Eigen::Quaterniond::Identity(), Vec3::Zero(), b_g, 1e-4);
+  const int n = 20;  // samples per slot
+  const BiasAwareEkf::StandstillUpdate slow_turn = ekf.updateStandstill(b_g + Vec3(0.0, 0.0, 4e-3), n);
+  EXPECT_TRUE(slow_turn.velocity);
+  EXPECT_FALSE(slow_turn.rate);
+  EXPECT_LT((ekf.gyroBias() - b_g).norm(), 1e-9);
+  const BiasAwareEkf::StandstillUpdate quiet = ekf.updateStandstill(b_g + Vec3(0.0, 0.0, 1e-4), n);
+  EXPECT_TRUE(quiet.velocity && quiet.rate);
+
+  BiasAwareEkf rolling(o);
+  rolling.initialize(Eigen::Quaterniond::Identity(), Vec3(0.1, 0.0, 0.0), b_g, 1e-4);
+  for (int i = 0; i < 10; ++i)
+    rolling.updateBodyVelocity(Vec3(0.1, 0.0, 0.0), Eigen::Matrix3d::Identity() * 1e-4, rolling.v_b());
+  const BiasAwareEkf::StandstillUpdate creep = rolling.updateStandstill(b_g, n);
+  EXPECT_FALSE(creep.velocity);
+  EXPECT_NEAR(rolling.v_b().x(), 0.1, 0.01);
+  // A filter that insists on motion through a long standstill is off: the run is taken after the limit.
+  bool taken = false;
+  for (int i = 0; i < o.zero_velocity_max_gated_in_row && !taken; ++i)
+    taken = rolling.updateStandstill(b_g, n).velocity;
+  EXPECT_TRUE(taken);
+  // One update of sigma 0.01 m/s against the filter's ~0.003 m/s moves it ~10 % of the way.
+  EXPECT_LT(rolling.v_b().x(), 0.095);
+}
+
 // The measurement model v_b = R_wb^T v_w in a rotated attitude: a body-velocity update on a filter
 // facing 90 deg left moves the *world* velocity along world +y.
 TEST(Stage1, BodyVelocityUpdateUsesTheAttitude) {

@@ -126,6 +126,15 @@ TEST(RunConfig, InvalidValuesAreRejectedNamingTheKey) {
   EXPECT_CONTAINS(msg, "run.yaml: estimators.mrio_ekf");
   EXPECT_CONTAINS(msg, "stage1");
   EXPECT_CONTAINS(errorOf("map:\n  voxel_size: -0.1\n"), "run.yaml: map.voxel_size must be >= 0");
+  // Every estimator's options are checked at load time, not when the estimator is built.
+  EXPECT_CONTAINS(errorOf("estimators:\n  mrio_window:\n    window_s: -2\n"),
+                  "run.yaml: estimators.mrio_window: window_s must be in (0, 60] s");
+  EXPECT_CONTAINS(
+      errorOf("estimators:\n  mrio_window:\n    robust_loss: tukey\n"),
+      "key 'estimators.mrio_window.robust_loss' must be one of [none, huber, cauchy], got 'tukey'");
+  EXPECT_CONTAINS(
+      errorOf("estimators:\n  mrio_window:\n    front_end:\n      stage1:\n        gyro_noise: 0\n"),
+      "run.yaml: estimators.mrio_window: front_end: ");
 }
 
 TEST(RunConfig, RadarsInheritTheDefaultFilterAndKeepTheirOwnFields) {

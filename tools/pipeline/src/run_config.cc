@@ -114,8 +114,8 @@ RunConfig parse(YamlSection root) {
     v.section("map", [&](OptionsVisitor& s) { visitOptions(s, c.map); });
   }
   root.finish();
-  const std::string e1 = c.estimators.mrio_ekf.validate();
-  if (!e1.empty()) throw ConfigError(c.source + ": estimators.mrio_ekf: " + e1);
+  const std::string e1 = validate(c.estimators);
+  if (!e1.empty()) throw ConfigError(c.source + ": estimators." + e1);
   const std::string e2 = c.map.validate();
   if (!e2.empty()) throw ConfigError(c.source + ": " + e2);
   return c;

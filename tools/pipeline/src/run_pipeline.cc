@@ -33,12 +33,23 @@ class RunWriter {
     open(bias_, "bias.csv", "t,bax,bay,baz,sigma_bax,sigma_bay,sigma_baz,bgx,bgy,bgz\n");
   }
   ~RunWriter() {
-    for (FILE* f : {traj_, vel_, bias_, gt_})
+    for (FILE* f : {traj_, vel_, bias_, gt_, realtime_})
       if (f) std::fclose(f);
   }
+  /// A smoother's real-time outputs go to trajectory_realtime.tum, its smoothed ones everywhere else.
+  void setSmoother() {
+    if (!realtime_)
+      open(realtime_, "trajectory_realtime.tum", "# t x y z qx qy qz qw (real-time filter estimate)\n");
+  }
+  /// True for the outputs that make the trajectory, velocity, bias and map files.
+  bool isMain(const EstimatorOutput& o) const { return !realtime_ || o.smoothed; }
   void write(const EstimatorOutput& o) {
     const NavState& s = o.state;
     StampedPose p{s.t, {s.q_wb, s.p_wb}};
+    if (!isMain(o)) {
+      std::fprintf(realtime_, "%s\n", tumLine(p).c_str());
+      return;
+    }
     std::fprintf(traj_, "%s\n", tumLine(p).c_str());
     const Eigen::Vector3d rs = s.radar_velocity_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
     std::fprintf(vel_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d\n",
@@ -56,7 +67,7 @@ class RunWriter {
     std::fprintf(gt_, "%s\n", tumLine(p).c_str());
   }
   void flush() {
-    for (FILE* f : {traj_, vel_, bias_, gt_})
+    for (FILE* f : {traj_, vel_, bias_, gt_, realtime_})
       if (f) std::fflush(f);
   }
   std::string path(const std::string& name) const { return (std::filesystem::path(dir_) / name).string(); }
@@ -74,6 +85,7 @@ class RunWriter {
   FILE* vel_ = nullptr;
   FILE* bias_ = nullptr;
   FILE* gt_ = nullptr;
+  FILE* realtime_ = nullptr;
   std::int64_t rows_ = 0;
 };
 
@@ -131,6 +143,7 @@ RunResult runBag(const RunRequest& req) {
     notes = resolved.notes;
     config_json = effectiveConfigJson(req.config, resolved);
     estimator = createEstimator(req.config.estimator, req.config.estimators, resolved.rig);
+    if (estimator->emitsSmoothed()) writer->setSmoother();
     map = std::make_unique<RadarMap>(req.config.map);
     reader = std::make_unique<BagReader>(req.bag, resolved.input);
     result.trajectory_path = writer->path("trajectory.tum");
@@ -144,7 +157,7 @@ RunResult runBag(const RunRequest& req) {
     const auto drain = [&]() {
       for (EstimatorOutput& o : estimator->takeOutputs()) {
         writer->write(o);
-        map->add({o.state.q_wb, o.state.p_wb}, o.inliers_b);
+        if (writer->isMain(o)) map->add({o.state.q_wb, o.state.p_wb}, o.inliers_b);
       }
     };
     const auto t_loop = Clock::now();

@@ -52,6 +52,8 @@ class Estimator {
   virtual const RunStats& stats() const = 0;
   /// Human-readable notes for the run summary (initialisation used, discoveries, warnings).
   virtual std::vector<std::string> notes() const { return {}; }
+  /// True for a smoother: it also emits delayed `smoothed` outputs besides the real-time ones.
+  virtual bool emitsSmoothed() const { return false; }
 };
 
 }  // namespace mrio

@@ -15,7 +15,13 @@
 namespace mrio {
 
 struct DeadReckoningOptions {
-  EgoVelocityOptions ego_velocity;
+  /// The plain solve of the paper: no Doppler-bin refinement, no residual test (a yardstick stays simple).
+  EgoVelocityOptions ego_velocity = [] {
+    EgoVelocityOptions o;
+    o.quantization_iterations = 0;
+    o.residual_test_z = 0.0;
+    return o;
+  }();
   StandstillOptions standstill;
   double slot_window_s = 0.095;
   double max_accel = 5.0;  ///< [m/s^2] radar velocities implying more are ignored

@@ -44,6 +44,18 @@ struct EgoVelocityOptions {
   double zero_doppler_abs = 0.05;  ///< [m/s] a point counts as zero Doppler below this
   double zero_fraction = 0.9;      ///< this share of zero-Doppler points means standstill
   int zero_min_points = 2;
+  // Doppler quantisation (TI: Doppler FFT bins of ~0.12 m/s). Rounding to bins that are wide against
+  // the noise biases a least-squares solve by up to ~1 % of speed, depending on where the true Doppler
+  // falls within its bin. The solve then treats each value as an interval (bin +- step/2) of a
+  // Gaussian and takes its maximum likelihood by EM: a few re-solves on the conditional means.
+  double doppler_quantization = -1.0;  ///< [m/s] bin width; < 0 detect per scan, 0 off
+  double doppler_bin_sigma = 0.03;     ///< [m/s] Doppler noise before rounding (plus angle noise x speed)
+  int quantization_iterations = 4;     ///< EM steps (0 off)
+  /// Residual test: a solve whose residual chi-square (per-point noise from Doppler, bin and angle
+  /// noise at that speed, scaled by its running median over slots) exceeds 4x this quantile (a normal
+  /// z-score, 3.09 = p 0.001) is no measurement (e.g. a turn on the spot that leaves mostly people
+  /// and ghosts after clutter removal); <= 0 disables.
+  double residual_test_z = 3.09;
   // RANSAC (3-point samples as in the EKF-RIO front end)
   double ransac_inlier_threshold = 0.15;
   double ransac_outlier_probability = 0.4;
@@ -113,7 +125,16 @@ class EgoVelocitySolver {
     double y;           ///< v_d + d_b . (omega x p_br)
     Eigen::Vector3f p_b;
     Eigen::Vector3d t_az, t_el;  ///< body-frame unit tangents of azimuth and elevation at d
+    double bin = 0.0;            ///< [m/s] Doppler quantisation of its scan (0: not quantised)
   };
+  /// Doppler bin of this scan's points (0: not quantised); detected bins are remembered per radar.
+  double quantizationOf(int radar_id, const std::vector<RadarPoint>& points);
+  /// EM towards the maximum likelihood of the binned Doppler values; refines v in place.
+  /// Chi-square of the residuals against the expected per-point noise at velocity v.
+  double residualChi2(const std::vector<Row>& rows, const std::vector<int>& idx,
+                      const Eigen::Vector3d& v) const;
+  bool refineQuantized(const std::vector<Row>& rows, const std::vector<int>& idx, Eigen::Vector3d* v,
+                       double* condition) const;
   EgoVelocityResult solveRows(const std::vector<Row>& rows, RunStats* stats);
   /// Solves on rows[idx] with the configured estimator; false if degenerate.
   bool fit(const std::vector<Row>& rows, const std::vector<int>& idx, EgoVelocityMethod method,
@@ -123,6 +144,9 @@ class EgoVelocitySolver {
   EgoVelocityOptions options_;
   Rig rig_;
   std::mt19937 rng_;
+  std::vector<double> detected_bin_;       ///< per radar, 0 until detected
+  double log_typical_chi2_per_dof_ = 0.0;  ///< running median (log) of the residual chi2 per dof
+  int residual_tests_ = 0;
 };
 
 }  // namespace mrio

@@ -7,8 +7,10 @@
 #include "mrio/core/options_visitor.h"
 #include "mrio/core/rig.h"
 #include "mrio/estimators/dead_reckoning/radar_gyro_dead_reckoning.h"
+#include "mrio/estimators/ekf_rio/ekf_rio.h"
 #include "mrio/estimators/estimator.h"
 #include "mrio/estimators/mrio_ekf/mrio_ekf.h"
+#include "mrio/estimators/window/window_options.h"
 
 namespace mrio {
 
@@ -16,8 +18,12 @@ namespace mrio {
 struct EstimatorSettings {
   MrioEkfOptions mrio_ekf;
   DeadReckoningOptions dead_reckoning;
+  EkfRioOptions ekf_rio;
+  WindowOptions mrio_window;
 };
 void visitOptions(OptionsVisitor& v, EstimatorSettings& s);
+/// Empty when every estimator's options are valid, else "<section>: what is wrong".
+std::string validate(const EstimatorSettings& s);
 
 std::vector<std::string> availableEstimators();
 /// Throws std::invalid_argument naming the estimator and listing the available ones.

@@ -56,6 +56,23 @@ class MrioEkf : public EstimatorBase {
   /// Current state (valid once initialised).
   NavState currentState() const;
 
+  /// One closed radar slot as the front end solved it, for a back end (see mrio-window).
+  struct SlotRecord {
+    Timestamp t = 0;  ///< the slot's reference time (the output state's time)
+    std::vector<RadarScan> scans;
+    std::vector<Eigen::Vector3d> omega_b;                 ///< bias-corrected body rate per scan
+    std::vector<Eigen::Vector3d> velocity_offset_b;       ///< v_b(scan) - v_b(t) per scan
+    Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< the front end's at the slot
+  };
+  /// Records every closed slot (off by default: costs a copy of the scans).
+  void setRecordSlots(bool on) { record_slots_ = on; }
+  /// Slots closed since the last call, in time order.
+  std::vector<SlotRecord> takeSlotRecords() {
+    std::vector<SlotRecord> out;
+    out.swap(slot_records_);
+    return out;
+  }
+
  private:
   void processSlot();
   void tryInitialize(const EgoVelocityResult* radar);
@@ -86,9 +103,18 @@ class MrioEkf : public EstimatorBase {
   // Gyro accumulated since the last slot (zero-rate updates during standstill).
   Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();
   int gyro_count_ = 0;
+  // First radar solution that says moving, waiting for the next slot to confirm it.
+  struct MovingCandidate {
+    Timestamp t;
+    Eigen::Vector3d v_b;
+    Eigen::Matrix3d cov;
+  };
+  std::optional<MovingCandidate> moving_candidate_;
   // AHRS heading drift learned at standstills.
   double ahrs_yaw_offset_ = 0.0;
   std::optional<double> ahrs_static_yaw_;
+  bool record_slots_ = false;
+  std::vector<SlotRecord> slot_records_;
 };
 
 }  // namespace mrio

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/gate_recovery.h"
 
 namespace mrio {
 
@@ -30,6 +31,13 @@ struct Stage1Options {
   double zero_rate_sigma = 0.002;      ///< [rad/s] standstill gyro pseudo-measurement (per sample)
   double velocity_gate_chi2 = 16.27;   ///< chi-square 3 dof, p = 0.001; <= 0 disables
   int max_gated_in_row = 5;            ///< after this many rejections in a row the next one is taken
+  /// Chi-square gate (3 dof, p = 0.001) on each standstill pseudo-measurement (zero velocity, zero
+  /// rate); <= 0 disables. A robot still rolling below the radar's Doppler bin or still turning
+  /// below the detector's rate threshold looks static; taken as such, the error goes into attitude
+  /// and gyro bias through their correlations.
+  double standstill_gate_chi2 = 16.27;
+  int zero_velocity_max_gated_in_row = 5;  ///< ~0.5 s of slots: then the filter, not the robot, is off
+  int zero_rate_max_gated_in_row = 20;     ///< longer: a slow turn must never reach the bias
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, Stage1Options& o);
@@ -62,6 +70,16 @@ class BiasAwareEkf {
   /// not used (it drifts without a magnetometer).
   void updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma);
   void updateZeroRate(const Vec3& mean_gyro_b, int n_samples);
+  /// Which standstill pseudo-measurements the gates let through.
+  struct StandstillUpdate {
+    bool velocity = false;
+    bool rate = false;
+  };
+  /// Gated standstill: zero velocity, then (if n_samples > 0) zero rate, each against its NIS;
+  /// a run of rejections longer than the options allow means the filter is off and is taken.
+  StandstillUpdate updateStandstill(const Vec3& mean_gyro_b, int n_samples);
+  double zeroVelocityNis() const;
+  double zeroRateNis(const Vec3& mean_gyro_b, int n_samples) const;
 
   Eigen::Quaterniond q_wb() const { return q_wb_; }
   Vec3 v_w() const { return v_w_; }
@@ -76,13 +94,17 @@ class BiasAwareEkf {
 
  private:
   Eigen::Matrix<double, 3, 12> bodyVelocityJacobian() const;
+  Eigen::Matrix<double, 3, 12> zeroRateJacobian() const;
+  double nis(const Vec3& innovation, const Eigen::Matrix<double, 3, 12>& H, const Mat3& R) const;
   template <int M>
   void update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,
               const Eigen::Matrix<double, M, M>& R);
 
   Stage1Options options_;
   bool initialized_ = false;
-  int gated_in_row_ = 0;
+  GateRecovery<3> velocity_gate_;
+  int zero_velocity_gated_in_row_ = 0;
+  int zero_rate_gated_in_row_ = 0;
   Eigen::Quaterniond q_wb_ = Eigen::Quaterniond::Identity();
   Vec3 v_w_ = Vec3::Zero();
   Vec3 b_a_ = Vec3::Zero();

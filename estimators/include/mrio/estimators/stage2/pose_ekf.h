@@ -7,6 +7,7 @@
 #include <string>
 
 #include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/gate_recovery.h"
 
 namespace mrio {
 
@@ -43,7 +44,7 @@ class PoseEkf2d {
   void update(const Eigen::Matrix<double, 1, 4>& H, double innovation, double variance);
   void applySpeed(double innovation, double variance);
   Stage2Options options_;
-  int gated_in_row_ = 0;
+  GateRecovery<1> speed_gate_;
   Vec4 x_ = Vec4::Zero();
   Mat4 P_ = Mat4::Identity();
 };
@@ -68,7 +69,7 @@ class PoseEkf3d {
  private:
   void applyVelocity(const Vec3& innovation, const Mat3& R);
   Stage2Options options_;
-  int gated_in_row_ = 0;
+  GateRecovery<3> velocity_gate_;
   Vec6 x_ = Vec6::Zero();
   Mat6 P_ = Mat6::Identity();
 };

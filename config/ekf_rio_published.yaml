@@ -1,0 +1,75 @@
+# ekf-rio with the published defaults: every option of estimators.ekf_rio with its value and its
+# source. Loading this file yields exactly the struct defaults (test_ekf_rio_config checks it), so
+# it documents the code and cannot drift from it. Use it as a run config (`mrio run BAG -c
+# config/ekf_rio_published.yaml`) or copy the estimators section into a rig's config.
+#
+# Sources:
+#   [D]  christopherdoer/rio, ekf_rio/config/ekf_rio_default.yaml (Doer & Trommer, ENC 2020)
+#   [C]  christopherdoer/rio, demo_datasets/*/calib_*.yaml (both published calibrations say the same)
+#   [R]  christopherdoer/rio, radar_ego_velocity_estimation/src/radar_ego_velocity_estimator.cpp
+#   [K]  Kim et al. 2025, EKF-RIO-TC: ekf_rio_tc/config/*/..._param.yaml and ekf_rio_filter.cpp
+#   [M]  this repository (no published counterpart)
+# Published radar axes are the TI sensor's native x right / y boresight / z up; MRIO's radar frame
+# is x boresight / y left / z up (core/conventions.h), so *_x / *_y values swap places below.
+estimator: ekf-rio
+estimators:
+  ekf_rio:
+    radar:                              # radar ego-velocity front end, per radar scan
+      min_dist: 0.25                    # [D] min_dist [m]
+      max_dist: 100.0                   # [D] max_dist [m]
+      min_db: 3.0                       # [D] min_db: intensity (SNR, dB) must exceed it
+      azimuth_thresh_deg: 60.0          # [D] azimuth_thresh_deg, off boresight
+      elevation_thresh_deg: 60.0        # [D] elevation_thresh_deg
+      doppler_correction_factor: 1.0    # [D] radar_velocity_correction_factor
+      thresh_zero_velocity: 0.05        # [D] thresh_median_zero_velocity [m/s]
+      allowed_outlier_percentage: 0.25  # [D] allowed_outlier_percentage: zero velocity when the
+                                        #     (1 - p) quantile of |Doppler| is below the threshold
+      sigma_zero_velocity: [0.025, 0.025, 0.025]  # [D] sigma_zero_velocity_{y,x,z} [m/s]
+      sigma_offset: [0.025, 0.05, 0.05]           # [D] sigma_offset_radar_{y,x,z} [m/s], added to each sigma
+      max_sigma: [0.15, 0.2, 0.2]                 # [D] max_sigma_{y,x,z} [m/s]: larger: scan rejected
+      max_r_cond: 1000.0                # [D] max_r_cond (= the 1e3 [R] hard-codes for H^T H)
+      use_ransac: true                  # [D] use_ransac
+      outlier_prob: 0.5                 # [D] outlier_prob
+      success_prob: 0.999               # [D] success_prob (52 RANSAC iterations of N_ransac_points: 3)
+      inlier_thresh: 0.15               # [D] inlier_thresh [m/s]
+      ransac_seed: 42                   # [M] [R] seeds from std::random_device; fixed for repeatable runs
+    standstill:                         # [M] the detector mrio-ekf uses (init_mode: standstill)
+      window_s: 0.4
+      gyro_std_max: 0.02
+      accel_std_max: 0.15
+      moving_speed: 0.08
+      max_rate: 0.005
+      max_rate_uncalibrated: 0.05
+      radar_memory_s: 0.35
+      init_static_s: 0.5                # shortest standstill accepted for initialisation
+    outlier_percentil_radar: 0.05       # [D] chi-square(3) gate at the 95 % quantile (<= 0.001: off)
+    use_w: true                         # [D] use_w: lever arm omega x l_br in the measurement
+    radar_frame_ms: 18.5                # [C] radar_frame_ms: clone at trigger + half the frame
+    estimate_extrinsics: true           # [D] EKF-RIO calibrates l_b_r and q_b_r online
+    estimate_time_offset: true          # [K] use_temp_calib: True
+    init_mode: standstill               # [M] published: fixed (the first T_init of the recording);
+                                        #     the fair-comparison exception of issue 4, see notes
+    init_duration_s: 10.0               # [D] T_init [s]: fixed period, or the longest standstill used
+    calib_gyro: true                    # [D] calib_gyro
+    g_n: 9.81                           # [D] g_n [m/s^2]
+    b_0_a: [0.0, 0.0, 0.0]              # [D] b_0_a_* [m/s^2]
+    b_0_w_deg: [0.0, 0.0, 0.0]          # [D] b_0_w_*_deg [deg/s] (the TI demo launch file sets z to -0.05)
+    t_d_0: 0.0                          # [K] t_d_0 [s]
+    sigma_p: 0.0                        # [D] sigma_p [m]
+    sigma_v: 0.0                        # [D] sigma_v [m/s]
+    sigma_roll_pitch_deg: 0.0           # [D] sigma_roll_pitch_deg
+    sigma_yaw_deg: 0.0                  # [D] sigma_yaw_deg
+    sigma_b_a: 0.02                     # [D] sigma_b_a [m/s^2]
+    sigma_b_w_deg: 0.000003             # [D] sigma_b_w_deg [deg/s]
+    sigma_l_b_r: [0.01, 0.01, 0.01]     # [D] sigma_l_b_r_* [m]
+    sigma_eul_b_r_deg: [0.5, 0.5, 0.5]  # [D] sigma_eul_b_r_{roll,pitch,yaw}_deg
+    sigma_t_d: 0.05                     # [K] sigma_t_d [s]
+    noise_psd_a: 0.03                   # [D] noise_psd_a [m/s^2/sqrt(Hz)]
+    noise_psd_w_deg: 0.2                # [D] noise_psd_w_deg [deg/s/sqrt(Hz)]
+    noise_psd_b_a: 0.00001              # [D] noise_psd_b_a (applied as psd^2 / dt per IMU sample, as [D]'s filter)
+    noise_psd_b_w_deg: 0.00001          # [D] noise_psd_b_w_deg (likewise)
+    noise_psd_t_d: 0.000005             # [K] noise_psd_t_d (likewise)
+    static_accel_thresh: 0.15           # [K] ekf_rio_filter.cpp propagate(): |a_hat - g| < 0.15 m/s^2 and
+    static_gyro_thresh: 0.015           # [K] |w_hat| < 0.015 rad/s: static; [M] or the standstill detector
+                                        #     says static: time offset frozen (no noise, no update)
+    max_imu_gap_s: 0.1                  # [M] longer IMU gaps are counted in the run summary

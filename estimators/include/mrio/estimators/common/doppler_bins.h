@@ -1,0 +1,19 @@
+#pragma once
+// Doppler quantisation: TI radars report Doppler in FFT bins (~0.12 m/s). Rounding to bins that
+// are wide against the noise biases least squares by up to ~1 % of speed; solvers that know the bin
+// treat each value as an interval instead.
+#include <vector>
+
+#include "mrio/core/types.h"
+
+namespace mrio {
+
+/// The bin width of a scan's Doppler values, or 0 when they are not quantised. `known` is the bin
+/// seen before on this radar (0: none): kept while the values stay multiples of it. Detection:
+/// every value an integer multiple of the smallest non-zero one, and some value two or more of it.
+double detectDopplerBin(const std::vector<RadarPoint>& points, double known);
+
+/// Mean of N(mu, s^2) given that it fell into [y - bin/2, y + bin/2] (the E-step of an EM solve).
+double binnedDopplerMean(double y, double bin, double mu, double s);
+
+}  // namespace mrio

@@ -1,0 +1,160 @@
+#pragma once
+// `ekf-rio`: a re-implementation of the published EKF-RIO baseline.
+//   Doer & Trommer, "An EKF Based Approach to Radar Inertial Odometry" / "Radar Inertial Odometry
+//   with Online Calibration" (ENC 2020): error-state EKF, 3D strapdown at IMU rate; state
+//   position, velocity, attitude, accelerometer and gyro biases and each radar's extrinsic
+//   (translation, rotation) calibrated online; a stochastic clone of the navigation state at the
+//   radar scan time, updated with the 3D radar ego velocity (RANSAC + least squares) behind a
+//   chi-square gate, then marginalised; initialised on a static IMU period (roll and pitch from
+//   gravity, gyro bias from the mean).
+//   Kim et al. 2025 (EKF-RIO-TC): an IMU-radar time-offset state per radar with its Jacobian,
+//   frozen (no process noise, no update) while the IMU says static.
+// Every default is the published one; config/ekf_rio_published.yaml lists each with its source.
+// One exception, documented: by default the initial static period is the standstill detected in
+// the data (up to init_duration_s), not a fixed first init_duration_s of the recording.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <deque>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/estimator_base.h"
+#include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/standstill_detector.h"
+#include "mrio/estimators/ekf_rio/ekf_rio_model.h"
+#include "mrio/estimators/estimator.h"
+
+namespace mrio {
+
+struct EkfRioOptions {
+  EkfRioRadarOptions radar;
+  StandstillOptions standstill;  ///< the detector mrio-ekf uses (init_mode "standstill")
+
+  // Radar measurement model
+  double outlier_percentil_radar = 0.05;  ///< chi-square gate at its (1 - p) quantile; <= 0.001 off
+  bool use_w = true;                      ///< lever arm omega x l_br in the measurement
+  double radar_frame_ms = 18.5;           ///< radar frame length: the clone is at stamp + half of it
+  bool estimate_extrinsics = true;        ///< online extrinsic calibration (EKF-RIO)
+  bool estimate_time_offset = true;       ///< online temporal calibration (EKF-RIO-TC use_temp_calib)
+
+  // Initialisation
+  std::string init_mode = "standstill";  ///< "standstill" (detected) or "fixed" (first init_duration_s)
+  double init_duration_s = 10.0;         ///< T_init
+  bool calib_gyro = true;                ///< gyro bias = mean gyro of the static period (+ b_0_w)
+  double g_n = 9.81;                     ///< [m/s^2] gravity
+  Eigen::Vector3d b_0_a = Eigen::Vector3d::Zero();      ///< [m/s^2] initial accelerometer bias
+  Eigen::Vector3d b_0_w_deg = Eigen::Vector3d::Zero();  ///< [deg/s] initial gyro bias (offset)
+  double t_d_0 = 0.0;                                   ///< [s] initial time offset (all radars)
+
+  // Initial uncertainty (1 sigma)
+  double sigma_p = 0.0;
+  double sigma_v = 0.0;
+  double sigma_roll_pitch_deg = 0.0;
+  double sigma_yaw_deg = 0.0;
+  double sigma_b_a = 0.02;
+  double sigma_b_w_deg = 0.000003;
+  Eigen::Vector3d sigma_l_b_r = Eigen::Vector3d::Constant(0.01);
+  Eigen::Vector3d sigma_eul_b_r_deg = Eigen::Vector3d::Constant(0.5);
+  double sigma_t_d = 0.05;
+
+  // Noise PSDs (the published filters apply bias and time-offset noise as psd^2 / dt per step)
+  double noise_psd_a = 0.03;
+  double noise_psd_w_deg = 0.2;
+  double noise_psd_b_a = 0.00001;
+  double noise_psd_b_w_deg = 0.00001;
+  double noise_psd_t_d = 0.000005;
+
+  // Time offset frozen while static: EKF-RIO-TC's per-sample test (propagate(): |a_hat - g| < 0.15,
+  // |w_hat| < 0.015), or the standstill detector (robust to IMU noise the per-sample test is not).
+  double static_accel_thresh = 0.15;  ///< [m/s^2] |kinematic acceleration| below: static
+  double static_gyro_thresh = 0.015;  ///< [rad/s]
+
+  double max_imu_gap_s = 0.1;  ///< longer IMU gaps are counted (and bridged with one step)
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, EkfRioOptions& o);
+
+class EkfRio : public EstimatorBase {
+ public:
+  EkfRio(const EkfRioOptions& options, const Rig& rig);  ///< throws on invalid options
+  std::string name() const override { return "ekf-rio"; }
+  void addImu(const ImuSample& imu) override;
+  void addRadarScan(const RadarScan& scan) override;
+  void finish() override;
+
+  bool initialized() const { return initialized_; }
+  NavState currentState() const;
+  /// Current estimates of radar i's extrinsic and time offset [s].
+  Pose3 radarExtrinsic(int i) const { return radars_.at(static_cast<std::size_t>(i)).T_br; }
+  double radarTimeOffset(int i) const { return radars_.at(static_cast<std::size_t>(i)).t_d; }
+  const Eigen::MatrixXd& covariance() const { return P_; }
+  /// Error-state indices (base state; clones follow while a radar update is pending).
+  static constexpr int kP = 0, kV = 3, kTheta = 6, kBa = 9, kBg = 12, kNav = 15, kPerRadar = 7, kClone = 12;
+  int radarIndex(int i) const { return kNav + kPerRadar * i; }
+
+ private:
+  struct RadarState {
+    Pose3 T_br;
+    double t_d = 0.0;
+  };
+  struct PendingScan {
+    RadarScan scan;
+    Timestamp t_clone = 0;   ///< stamp + frame / 2 + t_d at arrival
+    Timestamp t_update = 0;  ///< end of the radar frame: the update waits for its gyro samples
+    bool cloned = false;
+    int clone_index = -1;  ///< first error-state index of its clone
+    RioCloneState clone;
+    Eigen::Vector3d accel_b = Eigen::Vector3d::Zero();  ///< bias-corrected specific force at the clone
+    Eigen::Vector3d gyro_sum = Eigen::Vector3d::Zero();
+    int gyro_count = 0;
+    bool static_at_clone = false;
+    double clone_lag_s = 0.0;  ///< scan time - clone time (< 0 when the scan came after its time)
+  };
+
+  void initialize(Timestamp t, const Eigen::Vector3d& mean_accel, const Eigen::Vector3d& mean_gyro,
+                  int samples, double duration_s, const std::string& how);
+  void tryInitialize(const BodyImu& imu);
+  void propagate(const BodyImu& imu, Timestamp t_to);
+  void propagateCovariance(const Eigen::Vector3d& f, const Eigen::Vector3d& w, double dt, double dt_sample);
+  bool isStaticImu(const Eigen::Vector3d& f, const Eigen::Vector3d& w) const;
+  void takeClone(PendingScan& s, const Eigen::Vector3d& f, const Eigen::Vector3d& w);
+  void processScan(PendingScan& s);
+  void removeClone(int index);
+  void correct(const Eigen::VectorXd& dx);
+  bool update(const Eigen::Vector3d& r, const Eigen::MatrixXd& H, const Eigen::Matrix3d& R, bool gate);
+
+  EkfRioOptions options_;
+  Rig rig_;
+  ImuFrontend imu_frontend_;
+  StandstillDetector standstill_;
+  std::vector<RioRadarFrontend> frontends_;
+  std::vector<RadarState> radars_;
+
+  bool initialized_ = false;
+  std::optional<BodyImu> last_imu_;
+  Timestamp t_filter_ = 0;
+  Timestamp t_first_imu_ = 0;
+  // Static-period accumulation before initialisation.
+  Eigen::Vector3d init_sum_a_ = Eigen::Vector3d::Zero(), init_sum_g_ = Eigen::Vector3d::Zero();
+  int init_n_ = 0;
+  Timestamp init_since_ = 0;
+  /// The last standstill window's samples: the detector judges a window after the fact, so when
+  /// it says "moving" these may already be moving; they are taken out of the averages and replayed.
+  std::deque<BodyImu> init_recent_;
+
+  // Nominal state.
+  Eigen::Quaterniond q_wb_ = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d p_w_ = Eigen::Vector3d::Zero(), v_w_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d b_a_ = Eigen::Vector3d::Zero(), b_g_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d g_w_ = Eigen::Vector3d::Zero();
+  bool is_static_ = false;
+  Eigen::MatrixXd P_;
+  int base_dim_ = kNav;
+  double gate_chi2_ = 0.0;  ///< 0: no gate
+
+  std::vector<PendingScan> pending_;  ///< scans awaiting their clone or update, by clone time
+};
+
+}  // namespace mrio

@@ -1,0 +1,110 @@
+#pragma once
+// The EKF-RIO radar measurement and radar front end, free of filter bookkeeping so that tests can
+// check them on their own.
+//
+// Measurement (Doer & Trommer 2020, eq. of the radar ego velocity; Kim et al. 2025 for the time
+// offset): the radar's own velocity in its frame, seen at the clone of the navigation state taken
+// at the radar scan time,
+//   v_r = R_br^T (R_wb^T v_w + omega x l_br),     omega = mean gyro over the radar frame - b_g.
+// A time-offset error dtd moves the true measurement instant to t_clone + dtd; to first order the
+// attitude turns by omega * dtd and the velocity changes by the kinematic acceleration
+// R_wb f + g_w (f the bias-corrected specific force). Error states follow conventions.h: right
+// perturbations R_wb Exp(dtheta) and R_br Exp(dphi), additive elsewhere.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/core/rig.h"
+#include "mrio/core/stats.h"
+#include "mrio/core/types.h"
+#include "mrio/estimators/ego_velocity/ego_velocity.h"
+
+namespace mrio {
+
+/// The part of the navigation state a radar measurement sees (the stochastic clone).
+struct RioCloneState {
+  Eigen::Quaterniond q_wb = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d p_w = Eigen::Vector3d::Zero();
+  Eigen::Vector3d v_w = Eigen::Vector3d::Zero();
+  Eigen::Vector3d b_g = Eigen::Vector3d::Zero();
+};
+
+/// IMU quantities the measurement uses besides the state.
+struct RioRadarInputs {
+  Eigen::Vector3d gyro_mean_b = Eigen::Vector3d::Zero();  ///< raw gyro averaged over the radar frame
+  Eigen::Vector3d accel_b = Eigen::Vector3d::Zero();      ///< bias-corrected specific force at the clone
+  Eigen::Vector3d gravity_w = Eigen::Vector3d(0.0, 0.0, -9.81);
+  bool use_omega = true;  ///< lever-arm term omega x l_br (ekf_rio `use_w`)
+};
+
+/// Predicted radar velocity (radar frame) when the true measurement time is t_clone + dtd.
+Eigen::Vector3d predictRadarVelocity(const RioCloneState& x, const Pose3& T_br, const RioRadarInputs& in,
+                                     double dtd = 0.0);
+
+/// Jacobians of predictRadarVelocity at dtd = 0 with respect to the error states.
+struct RioRadarJacobian {
+  Eigen::Matrix3d d_p = Eigen::Matrix3d::Zero();      ///< clone position (always zero)
+  Eigen::Matrix3d d_v = Eigen::Matrix3d::Zero();      ///< clone world velocity
+  Eigen::Matrix3d d_theta = Eigen::Matrix3d::Zero();  ///< clone attitude (right perturbation)
+  Eigen::Matrix3d d_bg = Eigen::Matrix3d::Zero();     ///< clone gyro bias
+  Eigen::Matrix3d d_l = Eigen::Matrix3d::Zero();      ///< extrinsic translation l_br
+  Eigen::Matrix3d d_phi = Eigen::Matrix3d::Zero();    ///< extrinsic rotation (right perturbation of R_br)
+  Eigen::Vector3d d_td = Eigen::Vector3d::Zero();     ///< IMU-radar time offset
+};
+RioRadarJacobian radarVelocityJacobian(const RioCloneState& x, const Pose3& T_br, const RioRadarInputs& in);
+
+/// The radar ego-velocity front end of EKF-RIO (radar_ego_velocity_estimator): point gates, the
+/// zero-velocity test, then RANSAC + least squares, per radar scan, in the radar frame.
+/// Published axes are the TI sensor's native x right / y boresight / z up; here the radar frame
+/// is MRIO's x boresight / y left / z up (conventions.h), so per-axis values are remapped
+/// (native x -> our y, native y -> our x) and angles are measured from our x boresight.
+struct EkfRioRadarOptions {
+  double min_dist = 0.25;                  ///< [m] ekf_rio_default.yaml min_dist
+  double max_dist = 100.0;                 ///< [m] max_dist
+  double min_db = 3.0;                     ///< [dB] min_db (points need intensity > min_db)
+  double azimuth_thresh_deg = 60.0;        ///< azimuth_thresh_deg (off boresight)
+  double elevation_thresh_deg = 60.0;      ///< elevation_thresh_deg
+  double doppler_correction_factor = 1.0;  ///< radar_velocity_correction_factor
+  double thresh_zero_velocity = 0.05;      ///< [m/s] thresh_median_zero_velocity
+  double allowed_outlier_percentage = 0.25;
+  Eigen::Vector3d sigma_zero_velocity = Eigen::Vector3d::Constant(0.025);  ///< [m/s] sigma_zero_velocity_*
+  /// [m/s] sigma_offset_radar_{y,x,z}: added to each axis' standard deviation (not its variance)
+  Eigen::Vector3d sigma_offset = Eigen::Vector3d(0.025, 0.05, 0.05);
+  Eigen::Vector3d max_sigma = Eigen::Vector3d(0.15, 0.2, 0.2);  ///< [m/s] max_sigma_{y,x,z}: above: rejected
+  double max_r_cond = 1.0e3;  ///< max_r_cond: eigenvalue ratio of H^T H (the estimator hard-codes 1e3)
+  bool use_ransac = true;
+  double outlier_prob = 0.5;
+  double success_prob = 0.999;
+  double inlier_thresh = 0.15;  ///< [m/s]
+  int ransac_seed = 42;         ///< the published code seeds from std::random_device; fixed here
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, EkfRioRadarOptions& o);
+
+struct RioRadarVelocity {
+  enum class Status { kOk, kZeroVelocity, kTooFewPoints, kFailed };
+  Status status = Status::kTooFewPoints;
+  Eigen::Vector3d v_r = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sigma = Eigen::Vector3d::Zero();  ///< per-axis standard deviation used as R
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();    ///< diag(sigma^2), radar frame
+  std::vector<Eigen::Vector3f> inliers_r;           ///< inlier positions, radar frame
+  int n_valid = 0;                                  ///< points through the gates
+  bool ok() const { return status == Status::kOk || status == Status::kZeroVelocity; }
+};
+const char* toString(RioRadarVelocity::Status s);
+
+class RioRadarFrontend {
+ public:
+  explicit RioRadarFrontend(const EkfRioRadarOptions& options);  ///< throws if invalid
+  RioRadarVelocity estimate(const RadarScan& scan, RunStats* stats);
+
+ private:
+  EkfRioRadarOptions options_;
+  EgoVelocitySolver solver_;
+  RadarScan gated_;
+};
+
+}  // namespace mrio

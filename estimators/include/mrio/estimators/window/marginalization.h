@@ -1,0 +1,45 @@
+#pragma once
+// Marginalisation by Schur complement. The factors touching the blocks to remove are linearised
+// at the current estimates, the removed blocks are eliminated, and what remains becomes a linear
+// prior on the kept blocks in square-root form, with eigenvalues below a threshold clamped to zero
+// so it stays positive semi-definite and adds nothing along directions nothing observed.
+#include <ceres/cost_function.h>
+
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
+#include "mrio/estimators/window/factors.h"
+
+namespace mrio {
+
+struct MarginalBlock {
+  const double* values = nullptr;
+  int ambient_size = 0;
+  bool is_pose = false;  ///< PoseManifold tangent; else Euclidean
+  int tangentSize() const { return is_pose ? 6 : ambient_size; }
+};
+
+struct MarginalTerm {
+  const ceres::CostFunction* cost = nullptr;
+  std::vector<int> blocks;  ///< indices into the block list, in the cost function's order
+};
+
+struct MarginalizationResult {
+  Eigen::MatrixXd J;   ///< square-root information of the prior (rank x kept tangent)
+  Eigen::VectorXd r0;  ///< prior residual at the linearisation point
+  std::vector<bool> is_pose;
+  std::vector<std::vector<double>> x0;  ///< linearisation point of each kept block
+  Eigen::MatrixXd marginalized_cov;     ///< covariance of the removed blocks (pseudo-inverse)
+  int rank = 0;
+  /// The prior as a cost function over the kept blocks (in their order).
+  std::unique_ptr<LinearPriorFactor> makeFactor() const;
+  Eigen::MatrixXd information() const { return J.transpose() * J; }
+};
+
+/// Eliminates blocks [0, num_marginalized) and returns the prior on the others.
+/// `relative_eps`: eigenvalues below relative_eps * the largest are treated as zero.
+MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int num_marginalized,
+                                  const std::vector<MarginalTerm>& terms, double relative_eps = 1e-10);
+
+}  // namespace mrio

@@ -1,0 +1,107 @@
+#pragma once
+// The back end of `mrio-window`: a fixed-lag smoother over radar time slots. Each slot holds
+// R_wb, p_w (pose block) and v_w, b_a, b_g (speed-bias block); consecutive slots are tied by IMU
+// preintegration and the bias random walk, every radar point adds a Doppler residual, standstills
+// add zero-velocity and gyro-bias terms, an AHRS adds roll/pitch. When the window is longer than
+// its span the oldest slot is marginalised into a prior on the next one.
+#include <array>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "mrio/core/rig.h"
+#include "mrio/core/stats.h"
+#include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/estimator.h"
+#include "mrio/estimators/window/factors.h"
+#include "mrio/estimators/window/marginalization.h"
+#include "mrio/estimators/window/pose_manifold.h"
+#include "mrio/estimators/window/window_options.h"
+
+namespace mrio {
+
+/// One radar scan of a slot, ready for its Doppler factor.
+struct WindowScan {
+  int radar_id = 0;
+  std::vector<DopplerScanFactor::Point> points;
+  Eigen::Vector3d omega_m_b = Eigen::Vector3d::Zero();          ///< raw gyro at the scan
+  Eigen::Vector3d velocity_offset_b = Eigen::Vector3d::Zero();  ///< v_b(scan) - v_b(slot)
+};
+
+/// What a new slot brings: its time, initial guess and measurements.
+struct SlotInput {
+  Timestamp t = 0;
+  NavState guess;                 ///< initial guess (q_wb, p_wb, v_w, biases)
+  std::vector<WindowScan> scans;  ///< all points after the sensing-radius filter
+  bool is_static = false;
+  std::optional<Eigen::Quaterniond> ahrs_q_wb;
+  EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
+  BodyImu imu;               ///< the IMU sample at the slot's time
+};
+
+/// A slot that left the window.
+struct SmoothedSlot {
+  EstimatorOutput output;
+};
+
+class SlidingWindow {
+ public:
+  SlidingWindow(const WindowOptions& options, const Rig& rig);
+
+  bool empty() const { return slots_.empty(); }
+  int size() const { return static_cast<int>(slots_.size()); }
+  /// Current estimate of the newest slot.
+  NavState newest() const;
+  /// Appends a slot. `imu` are the body samples after the previous slot's time up to and including
+  /// this slot's (ignored for the first slot, which gets a start prior from its guess).
+  void addSlot(SlotInput input, const std::vector<BodyImu>& imu);
+  /// Solves if enough slots came in since the last solve, then marginalises the slots beyond the
+  /// window span; returns those, oldest first.
+  std::vector<SmoothedSlot> update();
+  /// Final solve; returns every remaining slot.
+  std::vector<SmoothedSlot> flush();
+  /// One solve of the current window (exposed for tests).
+  void solve();
+  /// Removes the oldest slot into the prior (exposed for tests).
+  SmoothedSlot marginalizeOldest();
+  /// The current prior on the oldest slot (empty before the first marginalisation).
+  const std::optional<MarginalizationResult>& prior() const { return prior_; }
+  /// Solve wall times [s], for the run summary.
+  const std::vector<double>& solveTimes() const { return solve_times_; }
+  const RunStats& stats() const { return stats_; }
+
+  struct Slot {
+    std::int64_t id = 0;
+    SlotInput in;
+    std::array<double, kPoseSize> pose{};
+    std::array<double, kSpeedBiasSize> speed_bias{};
+    std::unique_ptr<ImuPreintegration> imu_to_next;       ///< from this slot to the next (keeps its samples)
+    Eigen::Vector3d gyro_mean = Eigen::Vector3d::Zero();  ///< raw gyro since the previous slot
+    int gyro_count = 0;
+    bool first = false;  ///< carries the start-of-run prior
+  };
+  const std::deque<Slot>& slots() const { return slots_; }
+
+ private:
+  /// Cost functions touching only slot `k` (Doppler, AHRS, standstill, start prior).
+  void unaryFactors(const Slot& s, std::vector<std::unique_ptr<ceres::CostFunction>>* costs,
+                    std::vector<std::vector<int>>* blocks) const;
+  void reintegrateIfNeeded(Slot& s);
+  EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
+
+  WindowOptions options_;
+  Rig rig_;
+  ImuNoise noise_;
+  RowLoss loss_;
+  SlotDopplerFactor::Model doppler_model_;
+  PoseManifold pose_manifold_;
+  std::deque<Slot> slots_;
+  std::optional<MarginalizationResult> prior_;
+  std::int64_t next_id_ = 0;
+  int new_since_solve_ = 0;
+  std::vector<double> solve_times_;
+  RunStats stats_;
+};
+
+}  // namespace mrio

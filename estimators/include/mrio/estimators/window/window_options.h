@@ -1,0 +1,49 @@
+#pragma once
+// Options of `mrio-window` (the MRIO EKF front end + the Ceres sliding-window back end).
+// Kept free of Ceres so the factory and the config loader do not see it.
+#include <string>
+
+#include "mrio/core/options_visitor.h"
+#include "mrio/estimators/mrio_ekf/mrio_ekf.h"
+
+namespace mrio {
+
+struct WindowOptions {
+  /// The front end: its states are the initial guesses of new slots and its output is the
+  /// real-time estimate. Its Stage I noise densities are the window's IMU model (one IMU model).
+  MrioEkfOptions front_end;
+  double window_s = 2.5;  ///< [s] span of the window (oldest to newest slot)
+  /// [m/s^3/sqrt(Hz)] accelerometer bias walk of the window (<= 0: the front end's). A cold unit
+  /// drifts by tenths of m/s^2 over minutes, ~0.02 m/s^2 in the 10 s a turn needs to tell bias
+  /// from tilt: 0.02 / sqrt(10). Measured on simulated loops and slopes: vertical RMSE halves
+  /// against the front end's 2e-3, 2D unchanged.
+  double accel_bias_walk = 6e-3;
+  int solve_every_slots = 8;  ///< solve once this many new slots have arrived (~0.8 s at 10 Hz)
+  // Doppler residuals
+  double doppler_sigma = 0.1;          ///< [m/s] per point: Doppler noise plus angle noise times speed
+  std::string robust_loss = "cauchy";  ///< none | huber | cauchy, per point
+  double robust_scale = 2.0;           ///< in sigmas
+  double doppler_gate = 0.5;           ///< [m/s] points this far from the front end's prediction are dropped
+  /// per_point: one robust row per point (exact robust cost); compressed: a slot's rows reduced to
+  /// six with robust weights refreshed at every solve (IRLS; same minimiser, ~10x fewer rows).
+  std::string doppler_factor = "compressed";
+  /// compressed: correct for the angle noise of the directions (the front end's azimuth_sigma and
+  /// elevation_sigma) and treat binned Doppler values as intervals (its doppler_bin_sigma).
+  bool errors_in_variables = true;
+  // Other terms
+  double ahrs_tilt_sigma = 0.05;      ///< [rad] AHRS roll/pitch per slot (<= 0: not used)
+  double zero_velocity_sigma = 0.01;  ///< [m/s] while the front end reports a standstill
+  double zero_rate_sigma = 0.002;     ///< [rad/s] per IMU sample, standstill gyro-bias measurement
+  // Solver
+  std::string linear_solver = "auto";  ///< dense_normal_cholesky | sparse_normal_cholesky | auto
+  int sparse_above_slots = 8;          ///< auto: sparse Cholesky (SuiteSparse) for longer windows
+  int max_iterations = 6;
+  double max_solve_time_s = 0.02;
+  double reintegrate_accel_bias = 0.05;  ///< [m/s^2] re-integrate when the bias moved this far
+  double reintegrate_gyro_bias = 0.002;  ///< [rad/s]
+  double marginalization_eps = 1e-10;    ///< relative eigenvalue floor of the prior
+  std::string validate() const;
+};
+void visitOptions(OptionsVisitor& v, WindowOptions& o);
+
+}  // namespace mrio

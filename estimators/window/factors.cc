@@ -1,0 +1,395 @@
+#include "mrio/estimators/window/factors.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "mrio/core/conventions.h"
+#include "mrio/core/so3.h"
+#include "mrio/estimators/common/doppler_bins.h"
+#include "mrio/estimators/window/pose_manifold.h"
+
+namespace mrio {
+
+namespace {
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+template <int Rows>
+using TangentJacobian = Eigen::Matrix<double, Rows, PoseManifold::kTangent>;
+
+/// Writes the ambient (row-major, rows x 7) Jacobian of a pose block from its tangent one.
+template <typename Derived>
+void liftPoseJacobian(const Eigen::MatrixBase<Derived>& J_tangent, const double* pose, double* out) {
+  const int rows = static_cast<int>(J_tangent.rows());
+  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, kPoseSize, Eigen::RowMajor>>{out, rows, kPoseSize} =
+      J_tangent * PoseManifold::minusJacobian(pose);
+}
+}  // namespace
+
+// ---------------------------------------------------------------- robust rows
+
+double RowLoss::apply(double r, double* jacobian_factor) const {
+  const double s = r * r;
+  if (kind == Kind::kNone || s < 1e-300) {
+    *jacobian_factor = 1.0;
+    return r;
+  }
+  const double c2 = scale * scale;
+  double rho, drho;
+  if (kind == Kind::kHuber) {
+    if (s <= c2) {
+      *jacobian_factor = 1.0;
+      return r;
+    }
+    const double root = std::sqrt(s);
+    rho = 2.0 * scale * root - c2;
+    drho = scale / root;
+  } else {
+    rho = c2 * std::log1p(s / c2);
+    drho = 1.0 / (1.0 + s / c2);
+  }
+  *jacobian_factor = drho * std::sqrt(s / rho);
+  return std::copysign(std::sqrt(rho), r);
+}
+
+RowLoss::Kind rowLossFromString(const std::string& name) {
+  if (name == "none") return RowLoss::Kind::kNone;
+  if (name == "huber") return RowLoss::Kind::kHuber;
+  if (name == "cauchy") return RowLoss::Kind::kCauchy;
+  throw std::invalid_argument("unknown robust loss '" + name + "' (none, huber, cauchy)");
+}
+
+// ---------------------------------------------------------------- IMU
+
+ImuFactor::ImuFactor(const ImuPreintegration& preintegration) : pre_(preintegration) {
+  Eigen::Matrix<double, 15, 15> cov = Eigen::Matrix<double, 15, 15>::Zero();
+  cov.topLeftCorner<9, 9>() = pre_.covariance();
+  const double dt = pre_.dt();
+  const ImuNoise& n = pre_.noise();
+  cov.block<3, 3>(9, 9) = Mat3::Identity() * n.accel_bias_walk * n.accel_bias_walk * dt;
+  cov.block<3, 3>(12, 12) = Mat3::Identity() * n.gyro_bias_walk * n.gyro_bias_walk * dt;
+  const Eigen::Matrix<double, 15, 15> info = cov.inverse();
+  // L^T with L L^T = info: ||L^T r||^2 = r^T info r.
+  sqrt_info_ =
+      Eigen::LLT<Eigen::Matrix<double, 15, 15>>(0.5 * (info + info.transpose())).matrixL().transpose();
+}
+
+bool ImuFactor::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const Mat3 R_i = poseQuat(parameters[0]).toRotationMatrix();
+  const Vec3 p_i = posePos(parameters[0]);
+  const Eigen::Map<const Vec3> v_i(parameters[1]), ba_i(parameters[1] + 3), bg_i(parameters[1] + 6);
+  const Mat3 R_j = poseQuat(parameters[2]).toRotationMatrix();
+  const Vec3 p_j = posePos(parameters[2]);
+  const Eigen::Map<const Vec3> v_j(parameters[3]), ba_j(parameters[3] + 3), bg_j(parameters[3] + 6);
+
+  const double dt = pre_.dt();
+  const Vec3 g = gravityWorld();
+  const Vec3 dbg = bg_i - pre_.gyroBias();
+  const Mat3 E = pre_.dR().transpose() * R_i.transpose() * R_j;  // before the bias correction
+  const Mat3 dR_corr = pre_.correctedDR(bg_i);
+  const Vec3 r_theta = logSO3(dR_corr.transpose() * R_i.transpose() * R_j);
+  const Vec3 dv_w = v_j - v_i - g * dt;
+  const Vec3 dp_w = p_j - p_i - v_i * dt - 0.5 * g * dt * dt;
+  const Vec3 dv_b = R_i.transpose() * dv_w;
+  const Vec3 dp_b = R_i.transpose() * dp_w;
+
+  Eigen::Matrix<double, 15, 1> r;
+  r.segment<3>(0) = r_theta;
+  r.segment<3>(3) = dv_b - pre_.correctedDv(ba_i, bg_i);
+  r.segment<3>(6) = dp_b - pre_.correctedDp(ba_i, bg_i);
+  r.segment<3>(9) = ba_j - ba_i;
+  r.segment<3>(12) = bg_j - bg_i;
+  Eigen::Map<Eigen::Matrix<double, 15, 1>>{residuals} = sqrt_info_ * r;
+  if (!jacobians) return true;
+
+  const Mat3 Jr_inv = rightJacobianInvSO3(r_theta);
+  if (jacobians[0]) {
+    TangentJacobian<15> J = TangentJacobian<15>::Zero();
+    J.block<3, 3>(0, 0) = -Jr_inv * R_j.transpose() * R_i;
+    J.block<3, 3>(3, 0) = skew(dv_b);
+    J.block<3, 3>(6, 0) = skew(dp_b);
+    J.block<3, 3>(6, 3) = -R_i.transpose();
+    liftPoseJacobian(sqrt_info_ * J, parameters[0], jacobians[0]);
+  }
+  if (jacobians[1]) {
+    Eigen::Matrix<double, 15, 9> J = Eigen::Matrix<double, 15, 9>::Zero();
+    J.block<3, 3>(0, 6) = -Jr_inv * E.transpose() * rightJacobianSO3(-pre_.dR_dbg() * dbg) * pre_.dR_dbg();
+    J.block<3, 3>(3, 0) = -R_i.transpose();
+    J.block<3, 3>(3, 3) = -pre_.dv_dba();
+    J.block<3, 3>(3, 6) = -pre_.dv_dbg();
+    J.block<3, 3>(6, 0) = -R_i.transpose() * dt;
+    J.block<3, 3>(6, 3) = -pre_.dp_dba();
+    J.block<3, 3>(6, 6) = -pre_.dp_dbg();
+    J.block<3, 3>(9, 3) = -Mat3::Identity();
+    J.block<3, 3>(12, 6) = -Mat3::Identity();
+    Eigen::Map<Eigen::Matrix<double, 15, 9, Eigen::RowMajor>>{jacobians[1]} = sqrt_info_ * J;
+  }
+  if (jacobians[2]) {
+    TangentJacobian<15> J = TangentJacobian<15>::Zero();
+    J.block<3, 3>(0, 0) = Jr_inv;
+    J.block<3, 3>(6, 3) = R_i.transpose();
+    liftPoseJacobian(sqrt_info_ * J, parameters[2], jacobians[2]);
+  }
+  if (jacobians[3]) {
+    Eigen::Matrix<double, 15, 9> J = Eigen::Matrix<double, 15, 9>::Zero();
+    J.block<3, 3>(3, 0) = R_i.transpose();
+    J.block<3, 3>(9, 3) = Mat3::Identity();
+    J.block<3, 3>(12, 6) = Mat3::Identity();
+    Eigen::Map<Eigen::Matrix<double, 15, 9, Eigen::RowMajor>>{jacobians[3]} = sqrt_info_ * J;
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- Doppler
+
+DopplerScanFactor::DopplerScanFactor(std::vector<Point> points, const Vec3& p_br, const Vec3& omega_m_b,
+                                     const Vec3& velocity_offset_b, double sigma, const RowLoss& loss)
+    : points_(std::move(points)), p_br_(p_br), inv_sigma_(1.0 / sigma), loss_(loss) {
+  const Vec3 lever_velocity = omega_m_b.cross(p_br);
+  offset_.reserve(points_.size());
+  h_cross_p_.reserve(points_.size());
+  for (const Point& pt : points_) {
+    offset_.push_back(pt.doppler + pt.h_b.dot(velocity_offset_b + lever_velocity));
+    h_cross_p_.push_back(pt.h_b.cross(p_br));
+  }
+  set_num_residuals(static_cast<int>(points_.size()));
+  mutable_parameter_block_sizes()->assign({kPoseSize, kSpeedBiasSize});
+}
+
+double DopplerScanFactor::dopplerResidual(int k, const double* pose, const double* speed_bias) const {
+  const Vec3 u = poseQuat(pose).conjugate() * Eigen::Map<const Vec3>(speed_bias);
+  const Eigen::Map<const Vec3> b_g(speed_bias + 6);
+  // h^T ((omega_m - b_g) x p) = offset part - h^T (b_g x p) = ... - b_g . (p x h) = ... + b_g . (h x p)
+  return offset_[k] + points_[k].h_b.dot(u) + b_g.dot(h_cross_p_[k]);
+}
+
+bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residuals,
+                                 double** jacobians) const {
+  const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
+  const Eigen::Map<const Vec3> v_w(parameters[1]), b_g(parameters[1] + 6);
+  const Vec3 u = R.transpose() * v_w;
+  const int n = static_cast<int>(points_.size());
+  Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent> J_pose;
+  if (jacobians && jacobians[0]) J_pose.setZero(n, PoseManifold::kTangent);
+  for (int k = 0; k < n; ++k) {
+    const Vec3& h = points_[k].h_b;
+    const double r = (offset_[k] + h.dot(u) + b_g.dot(h_cross_p_[k])) * inv_sigma_;
+    double w;
+    residuals[k] = loss_.apply(r, &w);
+    if (!jacobians) continue;
+    const double s = w * inv_sigma_;
+    // d(h.u)/dtheta = h^T [u]x = (u x h)^T... with u(theta) = Exp(-theta) R^T v: du = u x dtheta.
+    if (jacobians[0]) J_pose.row(k).head<3>() = s * h.cross(u).transpose();
+    if (jacobians[1]) {
+      Eigen::Map<Eigen::Matrix<double, 1, kSpeedBiasSize>> row(jacobians[1] + k * kSpeedBiasSize);
+      row.setZero();
+      row.head<3>() = s * (R * h).transpose();
+      row.tail<3>() = s * h_cross_p_[k].transpose();
+    }
+  }
+  if (jacobians && jacobians[0]) liftPoseJacobian(J_pose, parameters[0], jacobians[0]);
+  return true;
+}
+
+SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const double* pose,
+                                     const double* speed_bias, const Model& model, const RowLoss& loss) {
+  const Vec3 u = poseQuat(pose).conjugate() * Eigen::Map<const Vec3>(speed_bias);
+  const Eigen::Map<const Vec3> b_g(speed_bias + 6);
+  Eigen::Matrix<double, 6, 1> x;
+  x << u, b_g;
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  const double inv_sigma = 1.0 / model.sigma;
+  const double sa2 = model.azimuth_sigma * model.azimuth_sigma,
+               se2 = model.elevation_sigma * model.elevation_sigma;
+  const double shrink = 1.0 - 0.5 * (sa2 + se2);  // E[h] = shrink * h0 for noisy unit directions
+  const bool eiv = sa2 + se2 > 0.0;
+  for (const Scan& scan : scans) {
+    const Vec3 lever_velocity = scan.omega_m_b.cross(scan.p_br);
+    // a = M h with M = [I; -[p]x]: the direction noise enters both halves.
+    Eigen::Matrix<double, 6, 3> M;
+    M << Mat3::Identity(), -skew(scan.p_br);
+    const Vec3 v_radar = u + scan.velocity_offset_b + (scan.omega_m_b - b_g).cross(scan.p_br);
+    for (const DopplerScanFactor::Point& pt : *scan.points) {
+      Eigen::Matrix<double, 6, 1> a;
+      a << pt.h_b, pt.h_b.cross(scan.p_br);
+      a *= inv_sigma;
+      double doppler = pt.doppler;
+      if (pt.bin > 0.0) {
+        const double ta = pt.t_az_b.dot(v_radar), te = pt.t_el_b.dot(v_radar);
+        const double s = std::sqrt(model.bin_sigma * model.bin_sigma + sa2 * ta * ta + se2 * te * te);
+        doppler = binnedDopplerMean(pt.doppler, pt.bin, -pt.h_b.dot(v_radar), s);
+      }
+      const double c = (doppler + pt.h_b.dot(scan.velocity_offset_b + lever_velocity)) * inv_sigma;
+      const double r = c + a.dot(x);
+      double w = 1.0;
+      if (loss.kind != RowLoss::Kind::kNone) {
+        // IRLS weight rho'(s): the Jacobian factor squared times rho(s) / s.
+        double f;
+        const double rr = loss.apply(r, &f);
+        w = std::abs(r) > 1e-12 ? f * rr / r : 1.0;
+      }
+      info.noalias() += w * a * a.transpose();
+      if (eiv) {
+        const Mat3 T = sa2 * pt.t_az_b * pt.t_az_b.transpose() + se2 * pt.t_el_b * pt.t_el_b.transpose();
+        info.noalias() -= (w * inv_sigma * inv_sigma) * M * T * M.transpose();
+      }
+      g.noalias() += (w * c * shrink) * a;
+    }
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(info);
+  const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
+  U_.setZero();
+  d_.setZero();
+  for (int i = 0; i < 6; ++i) {
+    const double l = es.eigenvalues()(i);
+    if (!(l > floor && l > 0.0)) continue;
+    const double s = std::sqrt(l);
+    U_.row(i) = s * es.eigenvectors().col(i).transpose();
+    d_(i) = es.eigenvectors().col(i).dot(g) / s;
+    ++rank_;
+  }
+}
+
+bool SlotDopplerFactor::Evaluate(double const* const* parameters, double* residuals,
+                                 double** jacobians) const {
+  const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
+  const Eigen::Map<const Vec3> v_w(parameters[1]), b_g(parameters[1] + 6);
+  const Vec3 u = R.transpose() * v_w;
+  Eigen::Matrix<double, 6, 1> x;
+  x << u, b_g;
+  Eigen::Map<Eigen::Matrix<double, 6, 1>>{residuals} = U_ * x + d_;
+  if (!jacobians) return true;
+  if (jacobians[0]) {
+    TangentJacobian<6> J = TangentJacobian<6>::Zero();
+    J.leftCols<3>() = U_.leftCols<3>() * skew(u);
+    liftPoseJacobian(J, parameters[0], jacobians[0]);
+  }
+  if (jacobians[1]) {
+    Eigen::Map<Eigen::Matrix<double, 6, kSpeedBiasSize, Eigen::RowMajor>> J(jacobians[1]);
+    J.setZero();
+    J.leftCols<3>() = U_.leftCols<3>() * R.transpose();
+    J.rightCols<3>() = U_.rightCols<3>();
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- unary factors
+
+bool GravityDirectionFactor::Evaluate(double const* const* parameters, double* residuals,
+                                      double** jacobians) const {
+  const Eigen::Quaterniond q = poseQuat(parameters[0]);
+  const Vec3 up_b = q.conjugate() * Vec3::UnitZ();
+  Eigen::Map<Vec3>{residuals} = (up_b - up_b_) * inv_sigma_;
+  if (jacobians && jacobians[0]) {
+    TangentJacobian<3> J = TangentJacobian<3>::Zero();
+    J.leftCols<3>() = skew(up_b) * inv_sigma_;
+    liftPoseJacobian(J, parameters[0], jacobians[0]);
+  }
+  return true;
+}
+
+bool BodyVelocityFactor::Evaluate(double const* const* parameters, double* residuals,
+                                  double** jacobians) const {
+  const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
+  const Vec3 u = R.transpose() * Eigen::Map<const Vec3>(parameters[1]);
+  Eigen::Map<Vec3>{residuals} = L_ * (u - v_b_);
+  if (!jacobians) return true;
+  if (jacobians[0]) {
+    TangentJacobian<3> J = TangentJacobian<3>::Zero();
+    J.leftCols<3>() = L_ * skew(u);
+    liftPoseJacobian(J, parameters[0], jacobians[0]);
+  }
+  if (jacobians[1]) {
+    Eigen::Map<Eigen::Matrix<double, 3, kSpeedBiasSize, Eigen::RowMajor>> J(jacobians[1]);
+    J.setZero();
+    J.leftCols<3>() = L_ * R.transpose();
+  }
+  return true;
+}
+
+bool BiasFactor::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const Eigen::Map<const Eigen::Matrix<double, 6, 1>> b(parameters[0] + 3);
+  Eigen::Map<Eigen::Matrix<double, 6, 1>>{residuals} = L_ * (b - b0_);
+  if (jacobians && jacobians[0]) {
+    Eigen::Map<Eigen::Matrix<double, 6, kSpeedBiasSize, Eigen::RowMajor>> J(jacobians[0]);
+    J.setZero();
+    J.rightCols<6>() = L_;
+  }
+  return true;
+}
+
+GaugeFactor::GaugeFactor(const double* pose0, double sigma_p, double sigma_yaw)
+    : q0_(poseQuat(pose0)),
+      p0_(posePos(pose0)),
+      inv_sigma_p_(1.0 / sigma_p),
+      inv_sigma_yaw_(1.0 / sigma_yaw) {}
+
+bool GaugeFactor::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const Eigen::Quaterniond q = poseQuat(parameters[0]);
+  const Vec3 phi = logQuat(q * q0_.conjugate());  // world-frame rotation from the anchor
+  Eigen::Map<Vec3>{residuals} = (posePos(parameters[0]) - p0_) * inv_sigma_p_;
+  residuals[3] = phi.z() * inv_sigma_yaw_;
+  if (jacobians && jacobians[0]) {
+    // R Exp(dtheta) R0^T = (R R0^T) Exp(R0 dtheta)
+    TangentJacobian<4> J = TangentJacobian<4>::Zero();
+    J.block<3, 3>(0, 3) = Mat3::Identity() * inv_sigma_p_;
+    J.block<1, 3>(3, 0) = (rightJacobianInvSO3(phi) * q0_.toRotationMatrix()).row(2) * inv_sigma_yaw_;
+    liftPoseJacobian(J, parameters[0], jacobians[0]);
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- linear prior
+
+LinearPriorFactor::LinearPriorFactor(const Eigen::MatrixXd& J, const Eigen::VectorXd& r0,
+                                     std::vector<bool> block_is_pose, std::vector<std::vector<double>> x0)
+    : J_(J), r0_(r0), is_pose_(std::move(block_is_pose)), x0_(std::move(x0)) {
+  int offset = 0;
+  for (std::size_t b = 0; b < is_pose_.size(); ++b) {
+    tangent_offset_.push_back(offset);
+    offset += is_pose_[b] ? PoseManifold::kTangent : static_cast<int>(x0_[b].size());
+    mutable_parameter_block_sizes()->push_back(static_cast<int>(x0_[b].size()));
+  }
+  if (offset != J_.cols() || r0_.size() != J_.rows())
+    throw std::invalid_argument("LinearPriorFactor: J, r0 and the blocks disagree in size");
+  set_num_residuals(static_cast<int>(J_.rows()));
+}
+
+bool LinearPriorFactor::Evaluate(double const* const* parameters, double* residuals,
+                                 double** jacobians) const {
+  Eigen::VectorXd dx(J_.cols());
+  std::vector<Mat3> Jr_inv(is_pose_.size(), Mat3::Identity());
+  for (std::size_t b = 0; b < is_pose_.size(); ++b) {
+    const int o = tangent_offset_[b];
+    const double* x = parameters[b];
+    const double* x0 = x0_[b].data();
+    if (is_pose_[b]) {
+      const Vec3 phi = logQuat(poseQuat(x0).conjugate() * poseQuat(x));
+      dx.segment<3>(o) = phi;
+      dx.segment<3>(o + 3) = posePos(x) - posePos(x0);
+      Jr_inv[b] = rightJacobianInvSO3(phi);
+    } else {
+      for (std::size_t k = 0; k < x0_[b].size(); ++k) dx(o + static_cast<int>(k)) = x[k] - x0[k];
+    }
+  }
+  Eigen::Map<Eigen::VectorXd>{residuals, J_.rows()} = r0_ + J_ * dx;
+  if (!jacobians) return true;
+  for (std::size_t b = 0; b < is_pose_.size(); ++b) {
+    if (!jacobians[b]) continue;
+    const int o = tangent_offset_[b];
+    if (is_pose_[b]) {
+      Eigen::MatrixXd J = J_.middleCols(o, PoseManifold::kTangent);
+      J.leftCols(3) = J.leftCols(3) * Jr_inv[b];
+      liftPoseJacobian(J, parameters[b], jacobians[b]);
+    } else {
+      const int n = static_cast<int>(x0_[b].size());
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+          jacobians[b], J_.rows(), n) = J_.middleCols(o, n);
+    }
+  }
+  return true;
+}
+
+}  // namespace mrio

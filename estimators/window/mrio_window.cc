@@ -1,0 +1,151 @@
+#include "mrio/estimators/window/mrio_window.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "mrio/estimators/common/doppler_bins.h"
+
+namespace mrio {
+
+namespace {
+const WindowOptions& validated(const WindowOptions& o) {
+  const std::string e = o.validate();
+  if (!e.empty()) throw std::invalid_argument("mrio-window options: " + e);
+  return o;
+}
+}  // namespace
+
+MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
+    : options_(validated(options)),
+      rig_(rig),
+      front_(options.front_end, rig),
+      imu_frontend_(rig.T_bi),
+      window_(options, rig),
+      known_bin_(rig.radars.size(), 0.0) {
+  front_.setRecordSlots(true);
+}
+
+void MrioWindow::addImu(const ImuSample& raw) {
+  const BodyImu imu = imu_frontend_.toBody(raw);
+  front_.addImu(raw);
+  if (!last_imu_ || imu.t > last_imu_->t) {
+    last_imu_ = imu;
+    imu_since_slot_.push_back(imu);
+  }
+  collectFrontEnd();
+}
+
+void MrioWindow::addRadarScan(const RadarScan& scan) {
+  front_.addRadarScan(scan);
+  collectFrontEnd();
+}
+
+void MrioWindow::finish() {
+  front_.finish();
+  collectFrontEnd();
+  emitSmoothed(window_.flush());
+}
+
+void MrioWindow::collectFrontEnd() {
+  std::vector<MrioEkf::SlotRecord> records = front_.takeSlotRecords();
+  std::vector<EstimatorOutput> outputs = front_.takeOutputs();
+  std::size_t r = 0;
+  for (EstimatorOutput& out : outputs) {
+    const Timestamp t = out.state.t;
+    // Slots the front end closed before it was initialised have no output.
+    while (r < records.size() && records[r].t < t) ++r;
+    if (r < records.size() && records[r].t == t && last_imu_) {
+      const MrioEkf::SlotRecord& rec = records[r++];
+      SlotInput in;
+      in.t = t;
+      in.guess = initialGuess(out.state);
+      in.is_static = out.state.is_static;
+      in.realtime = out;
+      in.realtime.smoothed = false;
+      in.imu = *last_imu_;
+      if (in.imu.t != t) {
+        // The front end refers a slot to its latest IMU sample; anything else is a bug upstream.
+        stats_.count("window/slot_time_mismatch");
+        outputs_.push_back(std::move(out));
+        continue;
+      }
+      if (last_imu_->has_orientation) in.ahrs_q_wb = last_imu_->q_wb;
+      for (std::size_t k = 0; k < rec.scans.size(); ++k) {
+        const RadarScan& scan = rec.scans[k];
+        const RadarExtrinsic& radar = rig_.radars[static_cast<std::size_t>(scan.radar_id)];
+        WindowScan ws;
+        ws.radar_id = scan.radar_id;
+        ws.omega_m_b = rec.omega_b[k] + rec.gyro_bias;
+        ws.velocity_offset_b = rec.velocity_offset_b[k];
+        const Eigen::Matrix3d R_br = radar.T_br.R();
+        double& bin = known_bin_[static_cast<std::size_t>(scan.radar_id)];
+        bin = detectDopplerBin(scan.points, bin);
+        for (const RadarPoint& p : filterPoints(radar, scan.points, &filter_stats_)) {
+          const double range = p.p_r.norm();
+          if (!(range > 0.0)) continue;
+          const Eigen::Vector3d d = p.p_r / range;  // radar frame, x boresight
+          const double az = std::atan2(d.y(), d.x()), el = std::asin(std::clamp(d.z(), -1.0, 1.0));
+          DopplerScanFactor::Point pt{R_br * d, p.doppler};
+          pt.t_az_b = R_br * Eigen::Vector3d(-std::sin(az), std::cos(az), 0.0);
+          pt.t_el_b = R_br * Eigen::Vector3d(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az),
+                                             std::cos(el));
+          pt.bin = bin;
+          ws.points.push_back(pt);
+        }
+        in.scans.push_back(std::move(ws));
+      }
+      const NavState front_state = out.state;
+      {
+        ScopedTimer timer(stats_, "window_add_slot");
+        window_.addSlot(std::move(in), imu_since_slot_);
+      }
+      imu_since_slot_.clear();
+      last_front_end_slot_ = front_state;
+      emitSmoothed(window_.update());
+    }
+    outputs_.push_back(std::move(out));  // real time, as the front end produced it
+  }
+}
+
+NavState MrioWindow::initialGuess(const NavState& fe) const {
+  if (window_.empty() || !last_front_end_slot_) return fe;
+  // The front end's motion since the previous slot, applied to the window's estimate of it.
+  const NavState w = window_.newest();
+  const NavState& f0 = *last_front_end_slot_;
+  NavState g = fe;
+  const Eigen::Quaterniond dq = f0.q_wb.conjugate() * fe.q_wb;
+  g.q_wb = (w.q_wb * dq).normalized();
+  g.p_wb = w.p_wb + w.q_wb * (f0.q_wb.conjugate() * (fe.p_wb - f0.p_wb));
+  g.v_w = g.q_wb * fe.v_b;
+  g.accel_bias = w.accel_bias;
+  g.gyro_bias = w.gyro_bias;
+  return g;
+}
+
+void MrioWindow::emitSmoothed(std::vector<SmoothedSlot>&& slots) {
+  for (SmoothedSlot& s : slots) outputs_.push_back(std::move(s.output));
+}
+
+const RunStats& MrioWindow::stats() const {
+  merged_stats_ = stats_;
+  merged_stats_.merge(front_.stats());  // its keys (radar_slot, stage1/...) stay as mrio-ekf names them
+  merged_stats_.merge(window_.stats());
+  return merged_stats_;
+}
+
+std::vector<std::string> MrioWindow::notes() const {
+  std::vector<std::string> notes = front_.notes();
+  std::vector<double> t = window_.solveTimes();
+  if (!t.empty()) {
+    std::sort(t.begin(), t.end());
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "window: %zu solves, median %.2f ms, p90 %.2f ms, max %.2f ms", t.size(),
+                  1e3 * t[t.size() / 2], 1e3 * t[std::min(t.size() - 1, t.size() * 9 / 10)], 1e3 * t.back());
+    notes.emplace_back(buf);
+  }
+  return notes;
+}
+
+}  // namespace mrio

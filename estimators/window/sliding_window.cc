@@ -1,0 +1,310 @@
+#include "mrio/estimators/window/sliding_window.h"
+
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <chrono>
+#include <stdexcept>
+
+#include "mrio/core/conventions.h"
+#include "mrio/core/so3.h"
+
+namespace mrio {
+
+namespace {
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+using CostList = std::vector<std::unique_ptr<ceres::CostFunction>>;
+using BlockList = std::vector<std::vector<int>>;
+
+// Block indices of a slot's factors: the slot's own pose and speed-bias, then the next slot's.
+constexpr int kPose = 0, kSpeedBias = 1, kNextPose = 2, kNextSpeedBias = 3;
+
+// The gauge holds what nothing observes; stiff compared with any measurement in the window.
+constexpr double kGaugeSigmaPosition = 1e-4;  // [m]
+constexpr double kGaugeSigmaYaw = 1e-5;       // [rad]
+
+ImuNoise noiseOf(const WindowOptions& w) {
+  const Stage1Options& o = w.front_end.stage1;
+  return {o.accel_noise, o.gyro_noise, w.accel_bias_walk > 0.0 ? w.accel_bias_walk : o.accel_bias_walk,
+          o.gyro_bias_walk};
+}
+
+RowLoss lossOf(const WindowOptions& o) {
+  RowLoss l;
+  l.kind = rowLossFromString(o.robust_loss);
+  l.scale = o.robust_scale;
+  return l;
+}
+}  // namespace
+
+SlidingWindow::SlidingWindow(const WindowOptions& options, const Rig& rig)
+    : options_(options), rig_(rig), noise_(noiseOf(options)), loss_(lossOf(options)) {
+  doppler_model_.sigma = options_.doppler_sigma;
+  if (options_.errors_in_variables) {
+    doppler_model_.azimuth_sigma = options_.front_end.ego_velocity.azimuth_sigma;
+    doppler_model_.elevation_sigma = options_.front_end.ego_velocity.elevation_sigma;
+  }
+  doppler_model_.bin_sigma = options_.front_end.ego_velocity.doppler_bin_sigma;
+  const std::string e = options_.validate();
+  if (!e.empty()) throw std::invalid_argument("mrio-window options: " + e);
+}
+
+NavState SlidingWindow::newest() const {
+  if (slots_.empty()) throw std::logic_error("SlidingWindow::newest on an empty window");
+  return outputOf(slots_.back(), nullptr).state;
+}
+
+void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
+  Slot s;
+  s.id = next_id_++;
+  const NavState& g = input.guess;
+  Eigen::Map<Eigen::Quaterniond>{s.pose.data()} = g.q_wb.normalized();
+  Eigen::Map<Vec3>{s.pose.data() + 4} = g.p_wb;
+  Eigen::Map<Vec3>{s.speed_bias.data()} = g.v_w;
+  Eigen::Map<Vec3>{s.speed_bias.data() + 3} = g.accel_bias;
+  Eigen::Map<Vec3>{s.speed_bias.data() + 6} = g.gyro_bias;
+
+  if (slots_.empty()) {
+    s.first = true;
+  } else {
+    Slot& prev = slots_.back();
+    const Eigen::Map<const Vec3> ba(prev.speed_bias.data() + 3), bg(prev.speed_bias.data() + 6);
+    prev.imu_to_next = std::make_unique<ImuPreintegration>(noise_, ba, bg);
+    BodyImu last = prev.in.imu;
+    for (const BodyImu& sample : imu) {
+      if (sample.t <= last.t || sample.t > input.t) continue;
+      // Trapezoidal inputs over the step, as the front end propagates.
+      prev.imu_to_next->integrate(toSeconds(sample.t - last.t), 0.5 * (sample.accel_b + last.accel_b),
+                                  0.5 * (sample.gyro_b + last.gyro_b));
+      s.gyro_mean += sample.gyro_b;
+      ++s.gyro_count;
+      last = sample;
+    }
+    if (s.gyro_count > 0) s.gyro_mean /= s.gyro_count;
+    if (prev.imu_to_next->dt() <= 0.0) {
+      // No IMU between the two slots: nothing ties them, so the new one is not added.
+      prev.imu_to_next.reset();
+      stats_.count("window/slots_without_imu");
+      return;
+    }
+  }
+
+  // Gate the points against the initial guess: pedestrians and ghosts far off the ego-motion.
+  const Mat3 R = g.q_wb.toRotationMatrix();
+  const Vec3 v_b = R.transpose() * g.v_w;
+  for (WindowScan& scan : input.scans) {
+    const Vec3& p_br = rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p;
+    const Vec3 v_scan = v_b + scan.velocity_offset_b + (scan.omega_m_b - g.gyro_bias).cross(p_br);
+    std::vector<DopplerScanFactor::Point> kept;
+    for (const DopplerScanFactor::Point& pt : scan.points)
+      if (std::abs(pt.doppler + pt.h_b.dot(v_scan)) <= options_.doppler_gate) kept.push_back(pt);
+    stats_.count("window/points_gated", static_cast<std::int64_t>(scan.points.size() - kept.size()));
+    stats_.count("window/points", static_cast<std::int64_t>(kept.size()));
+    scan.points = std::move(kept);
+  }
+  s.in = std::move(input);
+  slots_.push_back(std::move(s));
+  ++new_since_solve_;
+  stats_.count("window/slots");
+}
+
+void SlidingWindow::unaryFactors(const Slot& s, CostList* costs, BlockList* blocks) const {
+  const auto add = [&](std::unique_ptr<ceres::CostFunction> c, std::vector<int> b) {
+    costs->push_back(std::move(c));
+    blocks->push_back(std::move(b));
+  };
+  if (options_.doppler_factor == "per_point") {
+    for (const WindowScan& scan : s.in.scans) {
+      if (scan.points.empty()) continue;
+      const Vec3& p_br = rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p;
+      add(std::make_unique<DopplerScanFactor>(scan.points, p_br, scan.omega_m_b, scan.velocity_offset_b,
+                                              options_.doppler_sigma, loss_),
+          {kPose, kSpeedBias});
+    }
+  } else {
+    std::vector<SlotDopplerFactor::Scan> scans;
+    for (const WindowScan& scan : s.in.scans)
+      if (!scan.points.empty())
+        scans.push_back({&scan.points, rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p,
+                         scan.omega_m_b, scan.velocity_offset_b});
+    if (!scans.empty())
+      add(std::make_unique<SlotDopplerFactor>(scans, s.pose.data(), s.speed_bias.data(), doppler_model_,
+                                              loss_),
+          {kPose, kSpeedBias});
+  }
+  if (s.in.ahrs_q_wb && options_.ahrs_tilt_sigma > 0.0)
+    add(std::make_unique<GravityDirectionFactor>(s.in.ahrs_q_wb->conjugate() * Vec3::UnitZ(),
+                                                 options_.ahrs_tilt_sigma),
+        {kPose});
+  if (s.in.is_static) {
+    add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / options_.zero_velocity_sigma),
+        {kPose, kSpeedBias});
+    if (s.gyro_count > 0) {
+      Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero();
+      b0.tail<3>() = s.gyro_mean;
+      Eigen::Matrix<double, 6, 6> L = Eigen::Matrix<double, 6, 6>::Zero();
+      L.bottomRightCorner<3, 3>() = Mat3::Identity() * std::sqrt(s.gyro_count) / options_.zero_rate_sigma;
+      add(std::make_unique<BiasFactor>(b0, L), {kSpeedBias});
+    }
+  }
+  if (s.first) {
+    // Start of the run: the front end's initialisation (levelled, standstill or radar velocity).
+    const Stage1Options& o = options_.front_end.stage1;
+    const NavState& g = s.in.guess;
+    add(std::make_unique<GravityDirectionFactor>(g.q_wb.conjugate() * Vec3::UnitZ(), o.init_tilt_sigma),
+        {kPose});
+    add(std::make_unique<BodyVelocityFactor>(g.q_wb.conjugate() * g.v_w,
+                                             Mat3::Identity() / o.init_velocity_sigma),
+        {kPose, kSpeedBias});
+    Eigen::Matrix<double, 6, 1> b0;
+    b0 << g.accel_bias, g.gyro_bias;
+    Eigen::Matrix<double, 6, 1> inv_sigma;
+    inv_sigma << Vec3::Constant(1.0 / o.init_accel_bias_sigma), Vec3::Constant(1.0 / o.init_gyro_bias_sigma);
+    add(std::make_unique<BiasFactor>(b0, inv_sigma.asDiagonal()), {kSpeedBias});
+  }
+}
+
+void SlidingWindow::reintegrateIfNeeded(Slot& s) {
+  if (!s.imu_to_next) return;
+  const Eigen::Map<const Vec3> ba(s.speed_bias.data() + 3), bg(s.speed_bias.data() + 6);
+  if ((ba - s.imu_to_next->accelBias()).norm() > options_.reintegrate_accel_bias ||
+      (bg - s.imu_to_next->gyroBias()).norm() > options_.reintegrate_gyro_bias) {
+    s.imu_to_next->reintegrate(ba, bg);
+    stats_.count("window/reintegrations");
+  }
+}
+
+void SlidingWindow::solve() {
+  if (slots_.empty()) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  ScopedTimer timer(stats_, "window_solve");
+  for (Slot& s : slots_) reintegrateIfNeeded(s);
+
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  for (Slot& s : slots_) {
+    problem.AddParameterBlock(s.pose.data(), kPoseSize, &pose_manifold_);
+    problem.AddParameterBlock(s.speed_bias.data(), kSpeedBiasSize);
+  }
+  CostList costs;
+  const auto addResidual = [&](std::unique_ptr<ceres::CostFunction> c, std::vector<double*> params) {
+    problem.AddResidualBlock(c.get(), nullptr, params);
+    costs.push_back(std::move(c));
+  };
+  Slot& oldest = slots_.front();
+  if (prior_) addResidual(prior_->makeFactor(), {oldest.pose.data(), oldest.speed_bias.data()});
+  addResidual(std::make_unique<GaugeFactor>(oldest.pose.data(), kGaugeSigmaPosition, kGaugeSigmaYaw),
+              {oldest.pose.data()});
+  for (std::size_t k = 0; k < slots_.size(); ++k) {
+    Slot& s = slots_[k];
+    double* own[] = {s.pose.data(), s.speed_bias.data()};
+    CostList unary;
+    BlockList blocks;
+    unaryFactors(s, &unary, &blocks);
+    for (std::size_t f = 0; f < unary.size(); ++f) {
+      std::vector<double*> params;
+      for (int b : blocks[f]) params.push_back(own[b]);
+      addResidual(std::move(unary[f]), params);
+    }
+    if (s.imu_to_next && k + 1 < slots_.size()) {
+      Slot& n = slots_[k + 1];
+      addResidual(std::make_unique<ImuFactor>(*s.imu_to_next),
+                  {s.pose.data(), s.speed_bias.data(), n.pose.data(), n.speed_bias.data()});
+    }
+  }
+
+  ceres::Solver::Options so;
+  so.minimizer_type = ceres::TRUST_REGION;
+  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  const bool sparse = options_.linear_solver == "sparse_normal_cholesky" ||
+                      (options_.linear_solver == "auto" && size() > options_.sparse_above_slots);
+  so.linear_solver_type = sparse ? ceres::SPARSE_NORMAL_CHOLESKY : ceres::DENSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = options_.max_iterations;
+  so.max_solver_time_in_seconds = options_.max_solve_time_s;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  stats_.count("window/solves");
+  stats_.count("window/iterations", static_cast<std::int64_t>(summary.iterations.size()));
+  if (summary.termination_type == ceres::NO_CONVERGENCE) stats_.count("window/solves_capped");
+  if (summary.termination_type == ceres::FAILURE) stats_.count("window/solves_failed");
+  for (Slot& s : slots_) Eigen::Map<Eigen::Quaterniond>(s.pose.data()).normalize();
+  new_since_solve_ = 0;
+  solve_times_.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+}
+
+SmoothedSlot SlidingWindow::marginalizeOldest() {
+  if (slots_.size() < 2) throw std::logic_error("SlidingWindow::marginalizeOldest needs two slots");
+  ScopedTimer timer(stats_, "window_marginalization");
+  Slot& s = slots_[0];
+  Slot& n = slots_[1];
+  const std::vector<MarginalBlock> blocks = {{s.pose.data(), kPoseSize, true},
+                                             {s.speed_bias.data(), kSpeedBiasSize, false},
+                                             {n.pose.data(), kPoseSize, true},
+                                             {n.speed_bias.data(), kSpeedBiasSize, false}};
+  CostList costs;
+  BlockList cost_blocks;
+  unaryFactors(s, &costs, &cost_blocks);
+  if (prior_) {
+    costs.push_back(prior_->makeFactor());
+    cost_blocks.push_back({kPose, kSpeedBias});
+  }
+  if (s.imu_to_next) {
+    costs.push_back(std::make_unique<ImuFactor>(*s.imu_to_next));
+    cost_blocks.push_back({kPose, kSpeedBias, kNextPose, kNextSpeedBias});
+  }
+  std::vector<MarginalTerm> terms;
+  for (std::size_t k = 0; k < costs.size(); ++k) terms.push_back({costs[k].get(), cost_blocks[k]});
+  MarginalizationResult result = marginalize(blocks, 2, terms, options_.marginalization_eps);
+  const Vec3 accel_bias_var = result.marginalized_cov.diagonal().segment<3>(6 + 3);
+  SmoothedSlot out{outputOf(s, &accel_bias_var)};
+  prior_ = std::move(result);
+  slots_.pop_front();
+  stats_.count("window/marginalized");
+  return out;
+}
+
+std::vector<SmoothedSlot> SlidingWindow::update() {
+  std::vector<SmoothedSlot> out;
+  if (new_since_solve_ < options_.solve_every_slots) return out;
+  solve();
+  while (slots_.size() >= 2 && toSeconds(slots_.back().in.t - slots_.front().in.t) > options_.window_s)
+    out.push_back(marginalizeOldest());
+  return out;
+}
+
+std::vector<SmoothedSlot> SlidingWindow::flush() {
+  std::vector<SmoothedSlot> out;
+  if (slots_.empty()) return out;
+  solve();
+  for (const Slot& s : slots_) out.push_back({outputOf(s, nullptr)});
+  slots_.clear();
+  prior_.reset();
+  return out;
+}
+
+EstimatorOutput SlidingWindow::outputOf(const Slot& s, const Vec3* accel_bias_var) const {
+  EstimatorOutput o = s.in.realtime;
+  NavState& st = o.state;
+  st.t = s.in.t;
+  st.q_wb = poseQuat(s.pose.data());
+  st.p_wb = posePos(s.pose.data());
+  st.v_w = Eigen::Map<const Vec3>(s.speed_bias.data());
+  st.accel_bias = Eigen::Map<const Vec3>(s.speed_bias.data() + 3);
+  st.gyro_bias = Eigen::Map<const Vec3>(s.speed_bias.data() + 6);
+  if (accel_bias_var) st.accel_bias_var = *accel_bias_var;
+  const Mat3 R = st.q_wb.toRotationMatrix();
+  st.v_b = R.transpose() * st.v_w;
+  st.omega_b = s.in.imu.gyro_b - st.gyro_bias;
+  st.accel_corrected_b = s.in.imu.accel_b - st.accel_bias + R.transpose() * gravityWorld();
+  o.smoothed = true;
+  return o;
+}
+
+}  // namespace mrio

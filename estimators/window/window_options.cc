@@ -1,0 +1,59 @@
+#include "mrio/estimators/window/window_options.h"
+
+namespace mrio {
+
+void visitOptions(OptionsVisitor& v, WindowOptions& o) {
+  v.section("front_end", [&](OptionsVisitor& s) { visitOptions(s, o.front_end); });
+  v.field("window_s", o.window_s);
+  v.field("accel_bias_walk", o.accel_bias_walk);
+  v.field("solve_every_slots", o.solve_every_slots);
+  v.field("doppler_sigma", o.doppler_sigma);
+  v.choice("robust_loss", o.robust_loss, {"none", "huber", "cauchy"});
+  v.field("robust_scale", o.robust_scale);
+  v.field("doppler_gate", o.doppler_gate);
+  v.choice("doppler_factor", o.doppler_factor, {"compressed", "per_point"});
+  v.field("errors_in_variables", o.errors_in_variables);
+  v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
+  v.field("zero_velocity_sigma", o.zero_velocity_sigma);
+  v.field("zero_rate_sigma", o.zero_rate_sigma);
+  v.choice("linear_solver", o.linear_solver, {"auto", "dense_normal_cholesky", "sparse_normal_cholesky"});
+  v.field("sparse_above_slots", o.sparse_above_slots);
+  v.field("max_iterations", o.max_iterations);
+  v.field("max_solve_time_s", o.max_solve_time_s);
+  v.field("reintegrate_accel_bias", o.reintegrate_accel_bias);
+  v.field("reintegrate_gyro_bias", o.reintegrate_gyro_bias);
+  v.field("marginalization_eps", o.marginalization_eps);
+}
+
+std::string WindowOptions::validate() const {
+  const std::string fe = front_end.validate();
+  if (!fe.empty()) return "front_end: " + fe;
+  if (!(window_s > 0.0 && window_s <= 60.0)) return "window_s must be in (0, 60] s";
+  if (solve_every_slots < 1) return "solve_every_slots must be >= 1";
+  if (!(doppler_sigma > 0.0)) return "doppler_sigma must be > 0";
+  if (robust_loss != "none" && robust_loss != "huber" && robust_loss != "cauchy")
+    return "robust_loss must be none, huber or cauchy";
+  if (!(robust_scale > 0.0)) return "robust_scale must be > 0";
+  if (!(doppler_gate > 0.0)) return "doppler_gate must be > 0";
+  if (doppler_factor != "compressed" && doppler_factor != "per_point")
+    return "doppler_factor must be compressed or per_point";
+  if (!(zero_velocity_sigma > 0.0) || !(zero_rate_sigma > 0.0))
+    return "zero_velocity_sigma and zero_rate_sigma must be > 0";
+  if (linear_solver != "auto" && linear_solver != "dense_normal_cholesky" &&
+      linear_solver != "sparse_normal_cholesky")
+    return "linear_solver must be auto, dense_normal_cholesky or sparse_normal_cholesky";
+  if (sparse_above_slots < 1) return "sparse_above_slots must be >= 1";
+  if (max_iterations < 1) return "max_iterations must be >= 1";
+  if (!(max_solve_time_s > 0.0)) return "max_solve_time_s must be > 0";
+  if (!(reintegrate_accel_bias > 0.0) || !(reintegrate_gyro_bias > 0.0))
+    return "reintegrate thresholds must be > 0";
+  if (!(marginalization_eps > 0.0 && marginalization_eps < 1e-3))
+    return "marginalization_eps must be in (0, 1e-3)";
+  for (const Stage1Options* s : {&front_end.stage1})
+    if (!(s->init_tilt_sigma > 0.0 && s->init_velocity_sigma > 0.0 && s->init_accel_bias_sigma > 0.0 &&
+          s->init_gyro_bias_sigma > 0.0))
+      return "front_end.stage1 init sigmas must be > 0 (the window's start prior)";
+  return "";
+}
+
+}  // namespace mrio

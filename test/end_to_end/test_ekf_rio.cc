@@ -1,0 +1,114 @@
+// ekf-rio end to end: the documented published configuration is exactly the code's defaults, the
+// shared real recording closes its loop within the measured band, and a short simulated six-radar
+// tunnel loop is tracked.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <string>
+
+#include "common/shared_data.h"
+#include "common/temp_dir.h"
+#include "mrio/core/options_visitor.h"
+#include "mrio/core/trajectory.h"
+#include "mrio/core/trajectory_metrics.h"
+#include "mrio/pipeline/compare.h"
+#include "mrio/pipeline/run_config.h"
+#include "mrio/pipeline/run_pipeline.h"
+#include "mrio/sim/sim_io.h"
+#include "mrio/sim/simulator.h"
+
+namespace mrio {
+namespace {
+
+std::string echo(EkfRioOptions o) {
+  JsonEchoVisitor v;
+  visitOptions(v, o);
+  return v.str();
+}
+
+// config/ekf_rio_published.yaml documents every option with its source: loading it through the
+// strict run-config loader must give the struct defaults, field for field, so the two cannot drift.
+TEST(EkfRioConfig, PublishedConfigIsExactlyTheDefaults) {
+  const RunConfig c = loadRunConfig(test::sourceFile("config/ekf_rio_published.yaml"));
+  EXPECT_EQ(c.estimator, "ekf-rio");
+  EXPECT_EQ(echo(c.estimators.ekf_rio), echo(EkfRioOptions()));
+  // Every field is in the file (none falls back to a default silently): changing any default in
+  // the file changes the loaded options.
+  const std::string text = [] {
+    std::ifstream in(test::sourceFile("config/ekf_rio_published.yaml"));
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  }();
+  JsonEchoVisitor v;
+  EkfRioOptions d;
+  visitOptions(v, d);
+  std::size_t keys = 0;
+  for (std::size_t pos = 0; (pos = v.str().find("\": ", pos)) != std::string::npos; ++pos) {
+    const std::size_t start = v.str().rfind('"', pos - 1);
+    const std::string key = v.str().substr(start + 1, pos - start - 1);
+    EXPECT_NE(text.find(key + ":"), std::string::npos) << key << " is not documented in the config";
+    ++keys;
+  }
+  EXPECT_GT(keys, 50u);
+}
+
+// The shared handheld recording (closed loop of ~24 m, no ground truth).
+TEST(EkfRioSharedBag, ClosesTheLoopWithinTheMeasuredBand) {
+  MRIO_SKIP_WITHOUT(test::demoBag());
+  const test::TempDir tmp("mrio_test_ekf_rio_bag_" + std::to_string(::getpid()));
+  RunRequest req;
+  req.bag = test::demoBag();
+  req.config = loadRunConfig(test::sourceFile("config/ti_mmwave_demo.yaml"));
+  req.config.estimator = "ekf-rio";
+  req.out_dir = tmp.path().string();
+  const RunResult r = runBag(req);
+  ASSERT_TRUE(r.ok) << r.error;
+  const ClosedLoopError e = closedLoop(readTum(r.trajectory_path));
+  std::cout << "ekf-rio closed loop: path " << e.path_length << " m, end error 2D " << e.error_2d << " m, 3D "
+            << e.error_3d << " m, yaw " << e.yaw_error_deg << " deg\n";
+  EXPECT_NEAR(e.path_length, 23.8, 1.0);
+  // Measured 0.053 m (0.051-0.069 m over RANSAC seeds 1-12); the published EKF-RIO ends 0.142 m
+  // off with a barometer it fuses and we have no input for. 0.12 m leaves room for seeds and
+  // floating point while a frame, sign or clone-timing error ends metres off.
+  EXPECT_LT(e.error_2d, 0.12);
+  // The vertical drift is the radar's own vertical velocity (dead-reckoning ends 1.32 m, mrio-ekf
+  // 1.36 m off in 3D); measured 1.08 m.
+  EXPECT_LT(e.error_3d, 1.4);
+  // Measured -3.1 deg; -1.6 deg with the published TI launch file's gyro bias offset
+  // (b_0_w_z_deg -0.05), against the published 1.7 deg.
+  EXPECT_LT(std::abs(e.yaw_error_deg), 4.0);
+}
+
+TEST(EkfRioSimulated, TracksAShortSixRadarTunnelLoop) {
+  const test::TempDir tmp("mrio_sim_e2e_ekf_rio_" + std::to_string(::getpid()));
+  sim::SimOptions o;
+  o.scenario = "tunnel_loop";
+  o.seed = 3;
+  o.duration_scale = 0.35;
+  o.imu = sim::loadNamedImuProfile("pixhawk");
+  o.rig = sim::loadSimRig(sim::findConfigFile("rig_six_radar.yaml"));
+  const std::string bag = (tmp.path() / "loop.bag").string();
+  sim::writeOutputs(sim::simulate(o), bag);
+  CompareRequest req;
+  req.bags = {bag};
+  req.estimators = {"ekf-rio", "dead-reckoning"};
+  req.out_dir = (tmp.path() / "runs").string();
+  req.plots = false;
+  const std::vector<CompareRow> rows = compareRuns(req);
+  ASSERT_EQ(rows.size(), 2u);
+  for (const CompareRow& row : rows) {
+    ASSERT_TRUE(row.run.ok) << row.estimator << ": " << row.run.error;
+    ASSERT_TRUE(row.errors.has_value()) << row.estimator << ": " << row.eval_error;
+    std::cout << row.estimator << ": 2D RMSE " << row.errors->rmse_2d << " m, yaw RMSE "
+              << row.errors->rmse_yaw_deg << " deg, RTE " << row.errors->rte_pct << " %\n";
+  }
+  EXPECT_NEAR(rows[0].errors->gt_path_length, 37.9, 1.0);
+  EXPECT_LT(rows[0].errors->rmse_2d, 1.0);
+}
+
+}  // namespace
+}  // namespace mrio

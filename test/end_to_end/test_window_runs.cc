@@ -1,0 +1,98 @@
+// mrio-window end to end on a simulated six-radar Pixhawk loop with its cold-tunnel accelerometer
+// drift: the smoothed trajectory against ground truth and the front end, the estimated
+// accelerometer bias against the simulator's true bias, and both output files.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/temp_dir.h"
+#include "mrio/core/trajectory.h"
+#include "mrio/core/trajectory_metrics.h"
+#include "mrio/pipeline/compare.h"
+#include "mrio/sim/sim_io.h"
+#include "mrio/sim/simulator.h"
+
+namespace mrio {
+namespace {
+
+/// RMS of |estimated - true| accelerometer bias (body frame) over bias.csv rows after `t_from` s.
+double accelBiasRms(const std::string& bias_csv, const sim::SimResult& sim, double t_from) {
+  std::ifstream in(bias_csv);
+  std::string line;
+  std::getline(in, line);  // header
+  const Eigen::Matrix3d R_bi = sim.options.rig.T_bi.R();
+  double sum = 0.0;
+  int n = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
+    const double t = v[0] - toSeconds(sim.t0);
+    if (t < t_from || v.size() < 4) continue;
+    // The sidecar's bias history is 10 Hz in the IMU frame: nearest sample.
+    const auto it = std::lower_bound(sim.bias_history.begin(), sim.bias_history.end(), t,
+                                     [](const sim::BiasSample& b, double x) { return b.t < x; });
+    if (it == sim.bias_history.end()) continue;
+    const Eigen::Vector3d truth = R_bi * it->accel;
+    sum += (Eigen::Vector3d(v[1], v[2], v[3]) - truth).squaredNorm();
+    ++n;
+  }
+  return n ? std::sqrt(sum / n) : 1e9;
+}
+
+TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
+  const test::TempDir tmp("mrio_window_e2e");
+  const std::filesystem::path& dir = tmp.path();
+  sim::SimOptions o;
+  o.scenario = "tunnel_loop";
+  o.seed = 3;
+  o.duration_scale = 0.6;
+  o.imu = sim::loadNamedImuProfile("pixhawk");
+  o.rig = sim::loadSimRig(sim::findConfigFile("rig_six_radar.yaml"));
+  const sim::SimResult sim = sim::simulate(o);
+  const std::string bag = (dir / "loop.bag").string();
+  sim::writeOutputs(sim, bag);
+
+  CompareRequest req;
+  req.bags = {bag};
+  req.estimators = {"mrio-ekf", "mrio-window"};
+  req.out_dir = (dir / "runs").string();
+  req.plots = false;
+  const std::vector<CompareRow> rows = compareRuns(req);
+  ASSERT_EQ(rows.size(), 2u);
+  std::vector<double> bias_rms;
+  for (const CompareRow& r : rows) {
+    ASSERT_TRUE(r.run.ok) << r.estimator << ": " << r.run.error;
+    ASSERT_TRUE(r.errors.has_value()) << r.estimator << ": " << r.eval_error;
+    bias_rms.push_back(accelBiasRms((std::filesystem::path(r.run_dir) / "bias.csv").string(), sim, 40.0));
+    std::cout << r.estimator << ": 2D RMSE " << r.errors->rmse_2d << " m, 3D ATE " << r.errors->ate_3d
+              << " m, RMSE Z " << r.errors->rmse_z << " m, RTE " << r.errors->rte_pct << " %, accel bias RMS "
+              << bias_rms.back() << " m/s^2 after 40 s\n";
+  }
+  const TrajectoryErrors& ekf = *rows[0].errors;
+  const TrajectoryErrors& win = *rows[1].errors;
+  // Both outputs of the smoother: the smoothed trajectory and the real-time one.
+  const std::filesystem::path win_dir = rows[1].run_dir;
+  ASSERT_TRUE(std::filesystem::exists(win_dir / "trajectory_realtime.tum"));
+  const Trajectory realtime = readTum((win_dir / "trajectory_realtime.tum").string());
+  const Trajectory smoothed = readTum((win_dir / "trajectory.tum").string());
+  EXPECT_GT(smoothed.size(), 0.9 * realtime.size());
+  EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
+  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.040 m, 3D ATE 0.15 m, RTE 0.35 %, accel bias
+  // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.043 m, 0.12 m, 0.33 %, 0.049 m/s^2. Bounds ~2.5x the
+  // measured ones: a Doppler sign error, a dropped lever arm or a bias left out of the IMU factor
+  // each put the trajectory metres off or the bias at its 0.1-0.3 m/s^2 drift.
+  EXPECT_LT(win.rmse_2d, 0.10);
+  EXPECT_LT(win.ate_3d, 0.35);
+  EXPECT_LT(win.rte_pct, 0.9);
+  EXPECT_LT(bias_rms[1], 0.06);
+  // Where the window earns its keep: the accelerometer bias, half the front end's error here.
+  EXPECT_LT(bias_rms[1], 0.8 * bias_rms[0]);
+}
+
+}  // namespace
+}  // namespace mrio

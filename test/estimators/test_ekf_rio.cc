@@ -1,0 +1,444 @@
+// ekf-rio: the radar measurement's analytic Jacobians against numeric differences of the full
+// measurement function, the published front end, and online extrinsic and temporal calibration on
+// a synthetic handheld-like run (3D motion, two lever-armed radars seeing static scatterers).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "mrio/core/so3.h"
+#include "mrio/estimators/ekf_rio/ekf_rio.h"
+#include "mrio/estimators/factory/factory.h"
+
+namespace mrio {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+constexpr double kDeg = M_PI / 180.0;
+
+// ---- measurement Jacobians ----------------------------------------------------------------------
+
+struct JacobianCase {
+  RioCloneState x;
+  Pose3 T_br;
+  RioRadarInputs in;
+};
+
+JacobianCase randomCase(std::mt19937& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  const auto rv = [&](double s) { return Vec3(s * n(rng), s * n(rng), s * n(rng)); };
+  JacobianCase c;
+  c.x.q_wb = expQuat(rv(1.0));
+  c.x.p_w = rv(5.0);
+  c.x.v_w = rv(1.5);
+  c.x.b_g = rv(0.02);
+  c.T_br.q = expQuat(rv(1.5));
+  c.T_br.p = rv(0.3);
+  c.in.gyro_mean_b = rv(0.8);
+  c.in.accel_b = rv(2.0) + c.x.q_wb.conjugate() * Vec3(0.0, 0.0, 9.81);
+  c.in.gravity_w = Vec3(0.0, 0.0, -9.81);
+  return c;
+}
+
+// Central differences of predictRadarVelocity in each error-state direction (boxplus per
+// conventions.h: right perturbations of both rotations).
+Eigen::Matrix<double, 3, 19> numericJacobian(const JacobianCase& c) {
+  Eigen::Matrix<double, 3, 19> J;
+  const double h = 1e-6;
+  for (int k = 0; k < 19; ++k) {
+    Vec3 y[2];
+    for (int s = 0; s < 2; ++s) {
+      const double e = s == 0 ? h : -h;
+      RioCloneState x = c.x;
+      Pose3 T = c.T_br;
+      double dtd = 0.0;
+      Vec3 d = Vec3::Zero();
+      if (k < 18) d(k % 3) = e;
+      switch (k / 3) {
+        case 0:
+          x.p_w += d;
+          break;
+        case 1:
+          x.v_w += d;
+          break;
+        case 2:
+          x.q_wb = x.q_wb * expQuat(d);
+          break;
+        case 3:
+          x.b_g += d;
+          break;
+        case 4:
+          T.p += d;
+          break;
+        case 5:
+          T.q = T.q * expQuat(d);
+          break;
+        default:
+          dtd = e;
+      }
+      y[s] = predictRadarVelocity(x, T, c.in, dtd);
+    }
+    J.col(k) = (y[0] - y[1]) / (2.0 * h);
+  }
+  return J;
+}
+
+TEST(EkfRioModel, RadarJacobiansMatchNumericDifferences) {
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    for (bool use_omega : {true, false}) {
+      JacobianCase c = randomCase(rng);
+      c.in.use_omega = use_omega;
+      const RioRadarJacobian A = radarVelocityJacobian(c.x, c.T_br, c.in);
+      Eigen::Matrix<double, 3, 19> J;
+      J << A.d_p, A.d_v, A.d_theta, A.d_bg, A.d_l, A.d_phi, A.d_td;
+      const Eigen::Matrix<double, 3, 19> N = numericJacobian(c);
+      const char* names[] = {"clone position",  "clone velocity",        "clone attitude",
+                             "clone gyro bias", "extrinsic translation", "extrinsic rotation",
+                             "time offset"};
+      for (int b = 0; b < 7; ++b) {
+        const int cols = b < 6 ? 3 : 1;
+        EXPECT_LT((J.middleCols(3 * b, cols) - N.middleCols(3 * b, cols)).norm(), 1e-6)
+            << names[b] << " (use_omega " << use_omega << ")\nanalytic\n"
+            << J.middleCols(3 * b, cols) << "\nnumeric\n"
+            << N.middleCols(3 * b, cols);
+      }
+      // The lever-arm terms vanish without omega; the rest of the model does not depend on it.
+      if (!use_omega) {
+        EXPECT_EQ(A.d_l.norm(), 0.0);
+        EXPECT_EQ(A.d_bg.norm(), 0.0);
+      }
+    }
+  }
+}
+
+TEST(EkfRioModel, PredictionIsTheRadarVelocity) {
+  // A radar 0.5 m to the left, looking left (its x = body y, its y = body -x), on a body moving
+  // forward at 1 m/s and turning left at 1 rad/s: the radar moves forward at 1 - 0.5 m/s, which
+  // is -0.5 m/s along its own y.
+  RioCloneState x;
+  x.v_w = Vec3(1.0, 0.0, 0.0);
+  Pose3 T;
+  T.p = Vec3(0.0, 0.5, 0.0);
+  T.q = Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Vec3::UnitZ()));
+  RioRadarInputs in;
+  in.gyro_mean_b = Vec3(0.0, 0.0, 1.0);
+  const Vec3 v_r = predictRadarVelocity(x, T, in);
+  EXPECT_NEAR(v_r.x(), 0.0, 1e-12);
+  EXPECT_NEAR(v_r.y(), -0.5, 1e-12);  // omega x l = (-0.5, 0, 0) in the body
+  EXPECT_NEAR(v_r.z(), 0.0, 1e-12);
+}
+
+// ---- front end --------------------------------------------------------------------------------
+
+RadarScan syntheticScan(const Vec3& v_r, std::mt19937& rng, int n, double noise, double outlier_share = 0.0) {
+  std::uniform_real_distribution<double> az(-50.0 * kDeg, 50.0 * kDeg), el(-40.0 * kDeg, 40.0 * kDeg),
+      range(1.0, 15.0), u(0.0, 1.0);
+  std::normal_distribution<double> nz(0.0, noise);
+  RadarScan s;
+  for (int i = 0; i < n; ++i) {
+    const double a = az(rng), e = el(rng);
+    const Vec3 d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+    RadarPoint p;
+    p.p_r = range(rng) * d;
+    p.doppler = -d.dot(v_r) + nz(rng);
+    if (u(rng) < outlier_share) p.doppler += 1.5;  // a walking person
+    p.intensity = 20.0;
+    s.points.push_back(p);
+  }
+  return s;
+}
+
+TEST(EkfRioFrontend, RansacLeastSquaresWithThePublishedSigmas) {
+  std::mt19937 rng(5);
+  EkfRioRadarOptions o;
+  RioRadarFrontend fe(o);
+  const Vec3 v(1.2, -0.3, 0.1);
+  const RioRadarVelocity r = fe.estimate(syntheticScan(v, rng, 60, 0.02, 0.2), nullptr);
+  ASSERT_EQ(r.status, RioRadarVelocity::Status::kOk);
+  EXPECT_LT((r.v_r - v).norm(), 0.05);
+  // Each sigma is at least the published offset and below the published limit.
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GE(r.sigma(k), o.sigma_offset(k));
+    EXPECT_LT(r.sigma(k), o.max_sigma(k));
+    EXPECT_DOUBLE_EQ(r.cov(k, k), r.sigma(k) * r.sigma(k));
+  }
+  EXPECT_LT(static_cast<int>(r.inliers_r.size()), 60);  // the person's points are out
+}
+
+TEST(EkfRioFrontend, ZeroVelocityAndGates) {
+  std::mt19937 rng(6);
+  EkfRioRadarOptions o;
+  RioRadarFrontend fe(o);
+  // Three quarters of the points at zero Doppler: zero velocity with the published sigma.
+  RadarScan s = syntheticScan(Vec3::Zero(), rng, 40, 0.0);
+  for (int i = 0; i < 8; ++i) s.points[static_cast<std::size_t>(i)].doppler = 0.7;
+  RioRadarVelocity r = fe.estimate(s, nullptr);
+  EXPECT_EQ(r.status, RioRadarVelocity::Status::kZeroVelocity);
+  EXPECT_EQ(r.v_r, Vec3::Zero());
+  EXPECT_EQ(r.sigma, o.sigma_zero_velocity);
+  // Points behind, too close, too weak or too far off boresight do not count.
+  RadarScan bad;
+  for (const Vec3& p :
+       {Vec3(-3.0, 0.0, 0.0), Vec3(0.1, 0.0, 0.0), Vec3(1.0, 3.0, 0.0), Vec3(1.0, 0.0, 3.0)}) {
+    RadarPoint q;
+    q.p_r = p;
+    q.intensity = 20.0;
+    bad.points.push_back(q);
+  }
+  RadarPoint weak;
+  weak.p_r = Vec3(3.0, 0.0, 0.0);
+  weak.intensity = 2.0;
+  bad.points.push_back(weak);
+  r = fe.estimate(bad, nullptr);
+  EXPECT_EQ(r.n_valid, 0);
+  EXPECT_EQ(r.status, RioRadarVelocity::Status::kTooFewPoints);
+}
+
+// ---- synthetic run ----------------------------------------------------------------------------
+
+// Handheld-like 3D motion: static for t_static, then smooth translation and rotation about every
+// axis (extrinsics and the time offset need both to be observable).
+struct HandheldMotion {
+  double t_static = 3.0;
+  double ramp(double t) const {
+    const double x = std::clamp((t - t_static) / 2.0, 0.0, 1.0);
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x));  // C2 smoothstep
+  }
+  Vec3 position(double t) const {
+    const double s = ramp(t), tt = t - t_static;
+    return s * Vec3(2.0 * std::sin(0.4 * tt), 1.5 * std::sin(0.31 * tt + 0.3) - 1.5 * std::sin(0.3),
+                    0.3 * std::sin(0.7 * tt));
+  }
+  Mat3 R_wb(double t) const {
+    const double s = ramp(t), tt = t - t_static;
+    return rotationFromRpy(s * 0.35 * std::sin(1.1 * tt), s * 0.3 * std::sin(0.9 * tt + 1.0),
+                           s * 1.2 * std::sin(0.45 * tt));
+  }
+  Vec3 velocity(double t) const { return (position(t + 1e-5) - position(t - 1e-5)) / 2e-5; }
+  Vec3 accel(double t) const { return (position(t + 1e-4) - 2.0 * position(t) + position(t - 1e-4)) / 1e-8; }
+  Vec3 omega(double t) const { return logSO3(R_wb(t - 1e-5).transpose() * R_wb(t + 1e-5)) / 2e-5; }
+};
+
+struct SyntheticRun {
+  Rig rig;                    ///< what the filter is told
+  std::vector<Pose3> T_true;  ///< the true extrinsics
+  double td_true = 0.0;       ///< radar time stamps are this much early
+  double duration = 60.0;
+};
+
+// Feeds the estimator in time order; returns nothing, the estimator holds the result.
+void simulate(const SyntheticRun& run, Estimator& est, std::uint32_t seed) {
+  const HandheldMotion m;
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  // World-fixed scatterers around the path.
+  std::vector<Vec3> scatterers;
+  while (scatterers.size() < 3000) {
+    const Vec3 p(12.0 * u(rng), 12.0 * u(rng), 4.0 * u(rng));
+    if (p.head<2>().norm() > 3.5) scatterers.push_back(p);
+  }
+  const double imu_dt = 1.0 / 200.0, radar_dt = 0.1, gyro_noise = 2e-4, accel_noise = 2e-3;
+  const Vec3 g_w(0.0, 0.0, -9.81);
+  const Vec3 b_a(0.05, -0.03, 0.04), b_g(0.002, -0.001, 0.0015);
+  int k_imu = 1;
+  std::vector<double> next_scan(run.rig.radars.size());
+  for (std::size_t i = 0; i < next_scan.size(); ++i) next_scan[i] = 0.05 + 0.03 * static_cast<double>(i);
+  while (true) {
+    const double t_imu = k_imu * imu_dt;
+    if (t_imu > run.duration) break;
+    // Radar scans stamped before this IMU sample go first.
+    for (std::size_t i = 0; i < next_scan.size(); ++i) {
+      while (next_scan[i] - run.td_true <= t_imu) {
+        const double t_meas = next_scan[i];
+        const double t_stamp = t_meas - run.td_true;
+        next_scan[i] += radar_dt;
+        const Mat3 R = m.R_wb(t_meas);
+        const Vec3 p = m.position(t_meas), v_b = R.transpose() * m.velocity(t_meas), w = m.omega(t_meas);
+        const Pose3& T = run.T_true[i];
+        const Vec3 v_r = T.R().transpose() * (v_b + w.cross(T.p));
+        RadarScan scan;
+        scan.t = fromSeconds(t_stamp);
+        scan.radar_id = static_cast<int>(i);
+        for (const Vec3& s : scatterers) {
+          const Vec3 p_r = T.R().transpose() * (R.transpose() * (s - p) - T.p);
+          const double r = p_r.norm();
+          if (r < 1.0 || r > 15.0 || p_r.x() < 0.5 * r) continue;  // ~60 deg cone
+          if (scan.points.size() >= 70) break;
+          RadarPoint q;
+          q.p_r = p_r;
+          q.doppler = -p_r.dot(v_r) / r + 0.03 * n(rng);
+          q.intensity = 15.0;
+          scan.points.push_back(q);
+        }
+        est.addRadarScan(scan);
+      }
+    }
+    // Each sample is the mean over the interval it ends (as a sampling IMU reports it): the
+    // midpoint value.
+    ImuSample s;
+    s.t = fromSeconds(t_imu);
+    const double t_mid = t_imu - 0.5 * imu_dt;
+    const Mat3 R = m.R_wb(t_mid);
+    s.gyro_i = m.omega(t_mid) + b_g + gyro_noise / std::sqrt(imu_dt) * Vec3(n(rng), n(rng), n(rng));
+    s.accel_i = R.transpose() * (m.accel(t_mid) - g_w) + b_a +
+                accel_noise / std::sqrt(imu_dt) * Vec3(n(rng), n(rng), n(rng));
+    est.addImu(s);
+    ++k_imu;
+  }
+  est.finish();
+}
+
+SyntheticRun twoRadarRun() {
+  SyntheticRun run;
+  for (int i = 0; i < 2; ++i) {
+    RadarExtrinsic r;
+    r.name = i == 0 ? "front" : "left";
+    r.T_br.q = Eigen::Quaterniond(rotationFromRpy(0.0, -0.1, i == 0 ? 0.0 : M_PI / 2));
+    r.T_br.p = i == 0 ? Vec3(0.15, 0.02, 0.05) : Vec3(0.0, 0.12, 0.04);
+    run.rig.radars.push_back(r);
+    run.T_true.push_back(r.T_br);
+  }
+  return run;
+}
+
+EkfRioOptions testOptions() {
+  EkfRioOptions o;
+  o.radar_frame_ms = 0.0;  // the synthetic radar measures at an instant
+  return o;
+}
+
+double angleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
+  return logQuat(a.conjugate() * b).norm();
+}
+
+TEST(EkfRio, TracksASyntheticHandheldRun) {
+  SyntheticRun run = twoRadarRun();
+  auto est = createEstimator(
+      "ekf-rio",
+      [] {
+        EstimatorSettings s;
+        s.ekf_rio = testOptions();
+        return s;
+      }(),
+      run.rig);
+  simulate(run, *est, 11);
+  const std::vector<EstimatorOutput> out = est->takeOutputs();
+  ASSERT_GT(out.size(), 1000u);  // one state per radar update, two radars at 10 Hz
+  const HandheldMotion m;
+  double max_err = 0.0;
+  for (const EstimatorOutput& o : out) {
+    const double t = toSeconds(o.state.t);
+    max_err = std::max(max_err, (o.state.p_wb - (m.position(t) - m.position(0.0))).norm());
+  }
+  EXPECT_LT(max_err, 0.5);
+  const NavState& last = out.back().state;
+  EXPECT_LT((last.gyro_bias - Vec3(0.002, -0.001, 0.0015)).norm(), 3e-4);
+  ASSERT_FALSE(est->notes().empty());
+  EXPECT_NE(est->notes().front().find("standstill"), std::string::npos) << est->notes().front();
+}
+
+TEST(EkfRio, RecoversPerturbedExtrinsicsOfEachRadar) {
+  SyntheticRun run = twoRadarRun();
+  // The filter is told extrinsics 2 cm and 1 deg off (two of the published sigmas).
+  const Vec3 dl[2] = {Vec3(0.02, -0.015, 0.01), Vec3(-0.015, 0.02, -0.01)};
+  const Vec3 dphi[2] = {Vec3(1.0, -0.8, 1.0) * kDeg, Vec3(-0.8, 1.0, -1.0) * kDeg};
+  for (int i = 0; i < 2; ++i) {
+    Pose3& T = run.rig.radars[static_cast<std::size_t>(i)].T_br;
+    T.p += dl[i];
+    T.q = T.q * expQuat(dphi[i]);
+  }
+  run.duration = 120.0;
+  EkfRio est(testOptions(), run.rig);
+  simulate(run, est, 12);
+  for (int i = 0; i < 2; ++i) {
+    const Pose3 T = est.radarExtrinsic(i);
+    const Pose3& Tt = run.T_true[static_cast<std::size_t>(i)];
+    const double rot0 = dphi[i].norm(), rot1 = angleBetween(T.q, Tt.q);
+    const double tr0 = dl[i].norm(), tr1 = (T.p - Tt.p).norm();
+    std::cout
+        << "radar " << i << ": rotation error " << rot0 / kDeg << " -> " << rot1 / kDeg
+        << " deg, translation error " << tr0 << " -> " << tr1 << " m (residual rotation "
+        << (logQuat(T.q.conjugate() * Tt.q) / kDeg).transpose() << " deg, sigma "
+        << (est.covariance().diagonal().segment<3>(est.radarIndex(i) + 3).cwiseSqrt() / kDeg).transpose()
+        << " deg)\n";
+    // With the published radar noise (sigma offsets of 2.5-5 cm/s per axis) two minutes of
+    // handheld motion leave the rotation known to ~0.3 deg: the error at least halves and stays
+    // within three of the filter's own sigmas, per axis.
+    EXPECT_LT(rot1, 0.5 * rot0) << "radar " << i;
+    EXPECT_LT(tr1, 0.5 * tr0) << "radar " << i;
+    const Vec3 residual = logQuat(T.q.conjugate() * Tt.q);
+    const Vec3 sigma = est.covariance().diagonal().segment<3>(est.radarIndex(i) + 3).cwiseSqrt();
+    for (int k = 0; k < 3; ++k)
+      EXPECT_LT(std::abs(residual(k)), 3.0 * sigma(k)) << "radar " << i << " axis " << k;
+  }
+}
+
+TEST(EkfRio, TimeOffsetConvergesToTheTrueOffset) {
+  for (double td : {0.025, -0.015}) {
+    SyntheticRun run = twoRadarRun();
+    run.td_true = td;
+    EkfRio est(testOptions(), run.rig);
+    simulate(run, est, 13);
+    for (int i = 0; i < 2; ++i) {
+      std::cout << "true time offset " << td * 1e3 << " ms, radar " << i << " estimate "
+                << est.radarTimeOffset(i) * 1e3 << " ms\n";
+      EXPECT_NEAR(est.radarTimeOffset(i), td, 0.003) << "radar " << i;
+    }
+  }
+}
+
+TEST(EkfRio, TimeOffsetIsFrozenWhileStatic) {
+  SyntheticRun run = twoRadarRun();
+  run.duration = 2.9;  // the standstill only (the motion starts at 3 s)
+  EkfRioOptions o = testOptions();
+  o.standstill.init_static_s = 0.5;
+  o.init_duration_s = 1.0;
+  EkfRio est(o, run.rig);
+  simulate(run, est, 14);
+  ASSERT_TRUE(est.initialized());
+  for (int i = 0; i < 2; ++i) {
+    const int k = est.radarIndex(i) + 6;
+    EXPECT_DOUBLE_EQ(est.covariance()(k, k), o.sigma_t_d * o.sigma_t_d);
+    EXPECT_EQ(est.radarTimeOffset(i), o.t_d_0);
+  }
+  EXPECT_GT(est.stats().counter("ekf_rio/time_offset_frozen"), 10);
+}
+
+TEST(EkfRio, FixedInitialPeriodAsPublished) {
+  SyntheticRun run = twoRadarRun();
+  run.duration = 12.0;
+  EkfRioOptions o = testOptions();
+  o.init_mode = "fixed";
+  o.init_duration_s = 2.0;
+  EkfRio est(o, run.rig);
+  simulate(run, est, 15);
+  ASSERT_TRUE(est.initialized());
+  ASSERT_FALSE(est.notes().empty());
+  EXPECT_NE(est.notes().front().find("fixed"), std::string::npos) << est.notes().front();
+  EXPECT_NEAR(toSeconds(est.stats().counter("init/time_ns")), 2.0, 0.02);
+}
+
+TEST(EkfRio, RejectsInvalidOptionsAndRadarIds) {
+  Rig rig = twoRadarRun().rig;
+  EkfRioOptions o;
+  o.init_mode = "sometime";
+  EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
+  o = EkfRioOptions();
+  o.radar.outlier_prob = 1.5;
+  EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
+  EXPECT_THROW(EkfRio(EkfRioOptions(), Rig()), std::invalid_argument);
+  EkfRio est(EkfRioOptions(), rig);
+  RadarScan s;
+  s.radar_id = 2;
+  EXPECT_THROW(est.addRadarScan(s), std::invalid_argument);
+  EXPECT_EQ(est.name(), "ekf-rio");
+}
+
+}  // namespace
+}  // namespace mrio

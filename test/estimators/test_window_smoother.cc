@@ -1,0 +1,219 @@
+// The sliding window on synthetic slots with exact physics: the marginalisation prior adds no
+// information along global position and yaw, a window marginalised down to one slot agrees with
+// one holding every slot, and a ramping accelerometer bias and a constant gyro bias are recovered.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "mrio/core/conventions.h"
+#include "mrio/core/so3.h"
+#include "mrio/estimators/window/sliding_window.h"
+
+namespace mrio {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+
+/// A tilted body yawing at a varying rate (a constant rate would leave pitch, body-x gyro bias and
+/// body-x accel bias indistinguishable: the tilt error settles at b_g / rate), constant world
+/// velocity; accelerometer bias ramping, gyro bias constant.
+struct Scenario {
+  Mat3 R0 = expSO3(Vec3(0.05, -0.03, 0.4));
+  Vec3 p0{1.0, 2.0, 0.0}, v0{0.5, 0.1, 0.0};
+  Vec3 b_a0{0.08, -0.06, 0.05}, b_a_rate{0.002, 0.001, 0.0}, b_g{0.002, -0.0015, 0.001};
+  double imu_dt = 0.005, slot_dt = 0.1, doppler_noise = 0.03;
+  double yaw(double t) const { return 0.3 * t + (0.25 / 0.3) * (1.0 - std::cos(0.3 * t)); }
+  double yawRate(double t) const { return 0.3 + 0.25 * std::sin(0.3 * t); }
+  Mat3 R(double t) const { return Eigen::AngleAxisd(yaw(t), Vec3::UnitZ()).toRotationMatrix() * R0; }
+  Vec3 omega(double t) const { return R0.transpose() * Vec3::UnitZ() * yawRate(t); }
+  Vec3 v(double) const { return v0; }
+  Vec3 p(double t) const { return p0 + v0 * t; }
+  Vec3 accelBias(double t) const { return b_a0 + b_a_rate * t; }
+  BodyImu imu(double t) const {
+    BodyImu s;
+    s.t = fromSeconds(t);
+    s.accel_b = R(t).transpose() * (-gravityWorld()) + accelBias(t);
+    s.gyro_b = omega(t) + b_g;
+    return s;
+  }
+};
+
+Rig sixRadarRig() {
+  Rig rig;
+  const Vec3 positions[] = {{0.25, 0.05, 0.23}, {0.02, 0.2, 0.23}, {-0.25, 0.0, 0.23},
+                            {0.02, -0.2, 0.23}, {0.2, 0.0, 0.3},   {-0.2, 0.0, 0.3}};
+  for (const Vec3& p : positions) {
+    RadarExtrinsic r;
+    r.T_br.p = p;
+    rig.radars.push_back(r);
+  }
+  return rig;
+}
+
+class SlotFeeder {
+ public:
+  SlotFeeder(const Scenario& sc, const Rig& rig, std::uint32_t seed) : sc_(sc), rig_(rig), rng_(seed) {}
+
+  /// Slot k at t = k * slot_dt, its IMU samples since the previous one, guess perturbed from truth
+  /// (biases start at zero and are carried over from the window: the window must find them).
+  void add(SlidingWindow& w, int k) {
+    const double t = k * sc_.slot_dt;
+    SlotInput in;
+    in.t = fromSeconds(t);
+    in.imu = sc_.imu(t);
+    std::normal_distribution<double> n(0.0, 1.0);
+    in.guess.t = in.t;
+    in.guess.q_wb =
+        Eigen::Quaterniond(sc_.R(t) * expSO3(Vec3(0.01 * n(rng_), 0.01 * n(rng_), 0.01 * n(rng_))));
+    in.guess.p_wb = sc_.p(t) + 0.02 * Vec3(n(rng_), n(rng_), n(rng_));
+    in.guess.v_w = sc_.v(t) + 0.02 * Vec3(n(rng_), n(rng_), n(rng_));
+    if (!w.empty()) {  // as mrio-window does: biases carried over from the window
+      in.guess.accel_bias = w.newest().accel_bias;
+      in.guess.gyro_bias = w.newest().gyro_bias;
+    }
+    if (!w.empty()) {  // as mrio-window does: biases carried over from the window
+      in.guess.accel_bias = w.newest().accel_bias;
+      in.guess.gyro_bias = w.newest().gyro_bias;
+    }
+    const Vec3 v_b = sc_.R(t).transpose() * sc_.v(t);
+    for (int r = 0; r < static_cast<int>(rig_.radars.size()); ++r) {
+      WindowScan scan;
+      scan.radar_id = r;
+      scan.omega_m_b = in.imu.gyro_b;
+      const Vec3 v_radar = v_b + sc_.omega(t).cross(rig_.radars[static_cast<std::size_t>(r)].T_br.p);
+      for (int i = 0; i < 12; ++i) {
+        const Vec3 h = Vec3(n(rng_), n(rng_), 0.3 * n(rng_)).normalized();
+        scan.points.push_back({h, -h.dot(v_radar) + sc_.doppler_noise * n(rng_)});
+      }
+      in.scans.push_back(std::move(scan));
+    }
+    std::vector<BodyImu> imu;
+    if (k > 0)
+      for (double s = t - sc_.slot_dt + sc_.imu_dt; s < t + 0.5 * sc_.imu_dt; s += sc_.imu_dt)
+        imu.push_back(sc_.imu(s));
+    w.addSlot(std::move(in), imu);
+  }
+
+ private:
+  Scenario sc_;
+  Rig rig_;
+  std::mt19937 rng_;
+};
+
+/// Tangent directions [pose 6, speed-bias 9] of a global translation along axis i and a global yaw.
+Eigen::Matrix<double, 15, 4> unobservable(const NavState& s) {
+  Eigen::Matrix<double, 15, 4> N = Eigen::Matrix<double, 15, 4>::Zero();
+  for (int i = 0; i < 3; ++i) N(3 + i, i) = 1.0;
+  const Vec3 z = Vec3::UnitZ();
+  N.block<3, 1>(0, 3) = s.q_wb.conjugate() * z;
+  N.block<3, 1>(3, 3) = z.cross(s.p_wb);
+  N.block<3, 1>(6, 3) = z.cross(s.v_w);
+  return N;
+}
+
+TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
+  const Scenario sc;
+  const Rig rig = sixRadarRig();
+  for (const char* factor : {"compressed", "per_point"}) {
+    WindowOptions o;
+    o.doppler_factor = factor;
+    SlidingWindow w(o, rig);
+    SlotFeeder feed(sc, rig, 1);
+    for (int k = 0; k < 4; ++k) feed.add(w, k);
+    for (int m = 0; m < 2; ++m) {  // the second prior is built on the first one
+      w.marginalizeOldest();
+      const Eigen::MatrixXd H = w.prior()->information();
+      const NavState oldest = [&] {
+        NavState s;
+        const auto& slot = w.slots().front();
+        s.q_wb = poseQuat(slot.pose.data());
+        s.p_wb = posePos(slot.pose.data());
+        s.v_w = Eigen::Map<const Vec3>(slot.speed_bias.data());
+        return s;
+      }();
+      const Eigen::Matrix<double, 15, 4> N = unobservable(oldest);
+      for (int c = 0; c < 4; ++c)
+        EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
+            << factor << " marginalisation " << m << " direction " << c;
+      // Roll is observed (gravity): the test would notice a prior that is simply empty.
+      Eigen::Matrix<double, 15, 1> roll = Eigen::Matrix<double, 15, 1>::Zero();
+      const Vec3 x = Vec3::UnitX();
+      roll.segment<3>(0) = oldest.q_wb.conjugate() * x;
+      roll.segment<3>(3) = x.cross(oldest.p_wb);
+      roll.segment<3>(6) = x.cross(oldest.v_w);
+      EXPECT_GT((H * roll).norm(), 1e-3 * H.norm() * roll.norm()) << factor;
+      EXPECT_EQ(w.prior()->rank, 11) << factor;  // 15 minus the four unobservable directions
+    }
+  }
+}
+
+NavState solvedNewest(const WindowOptions& o, int slots) {
+  const Scenario sc;
+  const Rig rig = sixRadarRig();
+  SlidingWindow w(o, rig);
+  SlotFeeder feed(sc, rig, 2);
+  for (int k = 0; k < slots; ++k) {
+    feed.add(w, k);
+    w.update();
+  }
+  w.solve();
+  return w.newest();
+}
+
+TEST(SlidingWindow, OneSlotWindowAgreesWithTheFullWindow) {
+  WindowOptions full;
+  full.window_s = 50.0;  // longer than the run: nothing is marginalised
+  full.solve_every_slots = 1;
+  full.max_iterations = 20;
+  full.max_solve_time_s = 1.0;
+  WindowOptions one = full;
+  one.window_s = 1e-3;  // marginalise down to a single slot after every solve
+  const int slots = 20;
+  const NavState a = solvedNewest(full, slots), b = solvedNewest(one, slots);
+  const Scenario sc;
+  const double t = (slots - 1) * sc.slot_dt;
+  // Marginalisation is exact for a linear problem; what differs is linearisation (FEJ) only.
+  EXPECT_LT((a.p_wb - b.p_wb).norm(), 0.01);
+  EXPECT_LT((a.v_w - b.v_w).norm(), 0.005);
+  EXPECT_LT(a.q_wb.angularDistance(b.q_wb), 2e-3);
+  EXPECT_LT((a.accel_bias - b.accel_bias).norm(), 0.01);
+  // And both are right: 3 cm/s Doppler noise on 72 points per slot.
+  for (const NavState* s : {&a, &b}) {
+    EXPECT_LT((s->v_w - sc.v(t)).norm(), 0.02);
+    EXPECT_LT(s->q_wb.angularDistance(Eigen::Quaterniond(sc.R(t))), 0.01);
+  }
+}
+
+TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
+  const Scenario sc;
+  const Rig rig = sixRadarRig();
+  WindowOptions o;
+  o.ahrs_tilt_sigma = 0.0;  // no AHRS: tilt and bias are told apart by the turning alone
+  SlidingWindow w(o, rig);
+  SlotFeeder feed(sc, rig, 3);
+  const int slots = 300;  // 30 s, 1.5 turns
+  std::vector<SmoothedSlot> out;
+  for (int k = 0; k < slots; ++k) {
+    feed.add(w, k);
+    for (SmoothedSlot& s : w.update()) out.push_back(std::move(s));
+  }
+  ASSERT_GT(out.size(), 200u);
+  const NavState& last = out.back().output.state;
+  const double t = toSeconds(last.t);
+  // Started from zero biases (0.15 m/s^2 and 2.5e-3 rad/s off). Accel bias and the horizontal
+  // gyro bias are seen through gravity as the yaw rate varies: measured 0.02 m/s^2 and 1.5e-4
+  // rad/s here; a sign error or a dropped bias term leaves them where they started.
+  EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 0.03) << last.accel_bias.transpose();
+  EXPECT_LT((last.gyro_bias - sc.b_g).head<2>().norm(), 3e-4) << last.gyro_bias.transpose();
+  // The yaw-rate bias only through the Doppler lever arms (0.2 m, 3 cm/s noise): 30 s resolve it
+  // to ~2e-3 rad/s (1 sigma); standstills do better in real runs.
+  EXPECT_LT(std::abs(last.gyro_bias.z() - sc.b_g.z()), 6e-3) << last.gyro_bias.transpose();
+  const Vec3 up_est = last.q_wb.conjugate() * Vec3::UnitZ(), up_true = sc.R(t).transpose() * Vec3::UnitZ();
+  EXPECT_LT((up_est - up_true).norm(), 0.005);  // tilt: what the accel bias would corrupt
+  EXPECT_TRUE(last.q_wb.coeffs().allFinite());
+}
+
+}  // namespace
+}  // namespace mrio
