@@ -211,6 +211,7 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
     Eigen::Matrix<double, 6, 3> M;
     M << Mat3::Identity(), -skew(scan.p_br);
     const Vec3 v_radar = u + scan.velocity_offset_b + (scan.omega_m_b - b_g).cross(scan.p_br);
+    Mat3 T_sum = Mat3::Zero();  // weighted direction-noise covariances of this scan's points
     for (const DopplerScanFactor::Point& pt : *scan.points) {
       Eigen::Matrix<double, 6, 1> a;
       a << pt.h_b, pt.h_b.cross(scan.p_br);
@@ -231,12 +232,12 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
         w = std::abs(r) > 1e-12 ? f * rr / r : 1.0;
       }
       info.noalias() += w * a * a.transpose();
-      if (eiv) {
-        const Mat3 T = sa2 * pt.t_az_b * pt.t_az_b.transpose() + se2 * pt.t_el_b * pt.t_el_b.transpose();
-        info.noalias() -= (w * inv_sigma * inv_sigma) * M * T * M.transpose();
-      }
+      if (eiv)
+        T_sum.noalias() +=
+            w * (sa2 * pt.t_az_b * pt.t_az_b.transpose() + se2 * pt.t_el_b * pt.t_el_b.transpose());
       g.noalias() += (w * c * shrink) * a;
     }
+    if (eiv) info.noalias() -= (inv_sigma * inv_sigma) * M * T_sum * M.transpose();
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(info);
   const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
