@@ -366,7 +366,10 @@ void EkfRio::addRadarScan(const RadarScan& scan) {
   PendingScan s;
   s.scan = scan;
   const double half_frame = 0.5e-3 * options_.radar_frame_ms;
-  s.t_clone = scan.t + fromSeconds(half_frame + radar.t_d);
+  // A diverged filter must not turn its time offset into an overflow or an ever-growing queue.
+  const double t_d = std::isfinite(radar.t_d) ? std::clamp(radar.t_d, -0.2, 0.2) : 0.0;
+  if (t_d != radar.t_d) stats_.count("radar/time_offset_clamped");
+  s.t_clone = scan.t + fromSeconds(half_frame + t_d);
   s.t_update = s.t_clone + fromSeconds(half_frame);
   auto it = std::upper_bound(pending_.begin(), pending_.end(), s.t_clone,
                              [](Timestamp t, const PendingScan& p) { return t < p.t_clone; });

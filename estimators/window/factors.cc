@@ -69,6 +69,9 @@ ImuFactor::ImuFactor(const ImuPreintegration& preintegration) : pre_(preintegrat
   const ImuNoise& n = pre_.noise();
   cov.block<3, 3>(9, 9) = Mat3::Identity() * n.accel_bias_walk * n.accel_bias_walk * dt;
   cov.block<3, 3>(12, 12) = Mat3::Identity() * n.gyro_bias_walk * n.gyro_bias_walk * dt;
+  // One IMU step leaves dp exactly correlated with dv (rank 6 of 9): a floor far below any real
+  // noise keeps the information finite for slots only one sample apart (after an IMU gap).
+  cov.diagonal().array() += 1e-9 * cov.diagonal().maxCoeff() + 1e-15;
   const Eigen::Matrix<double, 15, 15> info = cov.inverse();
   // L^T with L L^T = info: ||L^T r||^2 = r^T info r.
   sqrt_info_ =
@@ -232,10 +235,12 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
         w = std::abs(r) > 1e-12 ? f * rr / r : 1.0;
       }
       info.noalias() += w * a * a.transpose();
-      if (eiv)
+      // Points without tangents (unknown angle noise) get neither half of the correction.
+      const bool correct = eiv && (pt.t_az_b.squaredNorm() > 0.0 || pt.t_el_b.squaredNorm() > 0.0);
+      if (correct)
         T_sum.noalias() +=
             w * (sa2 * pt.t_az_b * pt.t_az_b.transpose() + se2 * pt.t_el_b * pt.t_el_b.transpose());
-      g.noalias() += (w * c * shrink) * a;
+      g.noalias() += (w * c * (correct ? shrink : 1.0)) * a;
     }
     if (eiv) info.noalias() -= (inv_sigma * inv_sigma) * M * T_sum * M.transpose();
   }

@@ -64,14 +64,17 @@ void MrioWindow::collectFrontEnd() {
       in.is_static = out.state.is_static;
       in.realtime = out;
       in.realtime.smoothed = false;
-      in.imu = *last_imu_;
-      if (in.imu.t != t) {
-        // The front end refers a slot to its latest IMU sample; anything else is a bug upstream.
+      // The front end refers a slot to the IMU sample it had propagated to: the latest one, or the
+      // one before when the slot closed on an IMU sample's arrival.
+      const auto at_slot = std::find_if(imu_since_slot_.rbegin(), imu_since_slot_.rend(),
+                                        [&](const BodyImu& s) { return s.t == t; });
+      if (at_slot == imu_since_slot_.rend()) {
         stats_.count("window/slot_time_mismatch");
         outputs_.push_back(std::move(out));
         continue;
       }
-      if (last_imu_->has_orientation) in.ahrs_q_wb = last_imu_->q_wb;
+      in.imu = *at_slot;
+      if (in.imu.has_orientation) in.ahrs_q_wb = in.imu.q_wb;
       for (std::size_t k = 0; k < rec.scans.size(); ++k) {
         const RadarScan& scan = rec.scans[k];
         const RadarExtrinsic& radar = rig_.radars[static_cast<std::size_t>(scan.radar_id)];
@@ -101,7 +104,8 @@ void MrioWindow::collectFrontEnd() {
         ScopedTimer timer(stats_, "window_add_slot");
         window_.addSlot(std::move(in), imu_since_slot_);
       }
-      imu_since_slot_.clear();
+      // Samples after the slot's time belong to the next one.
+      imu_since_slot_.erase(imu_since_slot_.begin(), at_slot.base());
       last_front_end_slot_ = front_state;
       emitSmoothed(window_.update());
     }

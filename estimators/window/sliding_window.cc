@@ -262,6 +262,14 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
   std::vector<MarginalTerm> terms;
   for (std::size_t k = 0; k < costs.size(); ++k) terms.push_back({costs[k].get(), cost_blocks[k]});
   MarginalizationResult result = marginalize(blocks, 2, terms, options_.marginalization_eps);
+  if (!result.J.allFinite() || !result.r0.allFinite()) {
+    // Never carry a broken prior into every later solve: lose this slot's information instead.
+    stats_.count("window/marginalization_failed");
+    SmoothedSlot out{outputOf(s, nullptr)};
+    prior_.reset();
+    slots_.pop_front();
+    return out;
+  }
   const Vec3 accel_bias_var = result.marginalized_cov.diagonal().segment<3>(6 + 3);
   SmoothedSlot out{outputOf(s, &accel_bias_var)};
   prior_ = std::move(result);

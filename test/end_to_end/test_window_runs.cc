@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include "common/temp_dir.h"
@@ -80,7 +81,14 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
   ASSERT_TRUE(std::filesystem::exists(win_dir / "trajectory_realtime.tum"));
   const Trajectory realtime = readTum((win_dir / "trajectory_realtime.tum").string());
   const Trajectory smoothed = readTum((win_dir / "trajectory.tum").string());
-  EXPECT_GT(smoothed.size(), 0.9 * realtime.size());
+  // Every front-end slot becomes a window slot and leaves it smoothed; nothing failed on the way.
+  EXPECT_GE(smoothed.size() + 2, realtime.size());
+  std::ifstream summary_file(rows[1].run.summary_path);
+  const std::string summary((std::istreambuf_iterator<char>(summary_file)), std::istreambuf_iterator<char>());
+  EXPECT_NE(summary.find("window/solves"), std::string::npos);
+  for (const char* bad :
+       {"window/slot_time_mismatch", "window/solves_failed", "window/marginalization_failed"})
+    EXPECT_EQ(summary.find(bad), std::string::npos) << bad;
   EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
   // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.040 m, 3D ATE 0.15 m, RTE 0.35 %, accel bias
   // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.043 m, 0.12 m, 0.33 %, 0.049 m/s^2. Bounds ~2.5x the

@@ -22,7 +22,7 @@ using Mat3 = Eigen::Matrix3d;
 struct Scenario {
   Mat3 R0 = expSO3(Vec3(0.05, -0.03, 0.4));
   Vec3 p0{1.0, 2.0, 0.0}, v0{0.5, 0.1, 0.0};
-  Vec3 b_a0{0.08, -0.06, 0.05}, b_a_rate{0.002, 0.001, 0.0}, b_g{0.002, -0.0015, 0.001};
+  Vec3 b_a0{0.08, -0.06, 0.05}, b_a_rate{0.002, 0.001, 0.0}, b_g{0.002, -0.0015, 0.012};
   double imu_dt = 0.005, slot_dt = 0.1, doppler_noise = 0.03;
   double yaw(double t) const { return 0.3 * t + (0.25 / 0.3) * (1.0 - std::cos(0.3 * t)); }
   double yawRate(double t) const { return 0.3 + 0.25 * std::sin(0.3 * t); }
@@ -118,6 +118,7 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
   const Rig rig = sixRadarRig();
   for (const char* factor : {"compressed", "per_point"}) {
     WindowOptions o;
+    o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
     o.doppler_factor = factor;
     SlidingWindow w(o, rig);
     SlotFeeder feed(sc, rig, 1);
@@ -149,8 +150,7 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
   }
 }
 
-NavState solvedNewest(const WindowOptions& o, int slots) {
-  const Scenario sc;
+NavState solvedNewest(const Scenario& sc, const WindowOptions& o, int slots) {
   const Rig rig = sixRadarRig();
   SlidingWindow w(o, rig);
   SlotFeeder feed(sc, rig, 2);
@@ -171,8 +171,9 @@ TEST(SlidingWindow, OneSlotWindowAgreesWithTheFullWindow) {
   WindowOptions one = full;
   one.window_s = 1e-3;  // marginalise down to a single slot after every solve
   const int slots = 20;
-  const NavState a = solvedNewest(full, slots), b = solvedNewest(one, slots);
-  const Scenario sc;
+  Scenario sc;
+  sc.b_g.z() = 0.001;  // 2 s cannot resolve a larger yaw-rate bias (see the next test)
+  const NavState a = solvedNewest(sc, full, slots), b = solvedNewest(sc, one, slots);
   const double t = (slots - 1) * sc.slot_dt;
   // Marginalisation is exact for a linear problem; what differs is linearisation (FEJ) only.
   EXPECT_LT((a.p_wb - b.p_wb).norm(), 0.01);
@@ -190,7 +191,8 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   const Scenario sc;
   const Rig rig = sixRadarRig();
   WindowOptions o;
-  o.ahrs_tilt_sigma = 0.0;  // no AHRS: tilt and bias are told apart by the turning alone
+  o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
+  o.ahrs_tilt_sigma = 0.0;    // no AHRS: tilt and bias are told apart by the turning alone
   SlidingWindow w(o, rig);
   SlotFeeder feed(sc, rig, 3);
   const int slots = 300;  // 30 s, 1.5 turns
@@ -202,13 +204,13 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   ASSERT_GT(out.size(), 200u);
   const NavState& last = out.back().output.state;
   const double t = toSeconds(last.t);
-  // Started from zero biases (0.15 m/s^2 and 2.5e-3 rad/s off). Accel bias and the horizontal
+  // Started from zero biases (0.15 m/s^2 and 1.2e-2 rad/s off). Accel bias and the horizontal
   // gyro bias are seen through gravity as the yaw rate varies: measured 0.02 m/s^2 and 1.5e-4
   // rad/s here; a sign error or a dropped bias term leaves them where they started.
   EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 0.03) << last.accel_bias.transpose();
   EXPECT_LT((last.gyro_bias - sc.b_g).head<2>().norm(), 3e-4) << last.gyro_bias.transpose();
   // The yaw-rate bias only through the Doppler lever arms (0.2 m, 3 cm/s noise): 30 s resolve it
-  // to ~2e-3 rad/s (1 sigma); standstills do better in real runs.
+  // to ~2e-3 rad/s (1 sigma), from 1.2e-2 at the start; standstills do better in real runs.
   EXPECT_LT(std::abs(last.gyro_bias.z() - sc.b_g.z()), 6e-3) << last.gyro_bias.transpose();
   const Vec3 up_est = last.q_wb.conjugate() * Vec3::UnitZ(), up_true = sc.R(t).transpose() * Vec3::UnitZ();
   EXPECT_LT((up_est - up_true).norm(), 0.005);  // tilt: what the accel bias would corrupt
