@@ -33,6 +33,9 @@ void MrioWindow::addImu(const ImuSample& raw) {
   if (!last_imu_ || imu.t > last_imu_->t) {
     last_imu_ = imu;
     imu_since_slot_.push_back(imu);
+    // Before the first slot only the latest samples can be a slot's own (a front end that never
+    // initialises must not make this grow for the whole run).
+    if (window_.empty() && imu_since_slot_.size() > 8) imu_since_slot_.erase(imu_since_slot_.begin());
   }
   collectFrontEnd();
 }
