@@ -25,11 +25,6 @@ double chi2Quantile3(double p) {
   return 0.5 * (lo + hi);
 }
 
-const EkfRioOptions& validated(const EkfRioOptions& o) {
-  const std::string e = o.validate();
-  if (!e.empty()) throw std::invalid_argument("ekf-rio options: " + e);
-  return o;
-}
 }  // namespace
 
 std::string EkfRioOptions::validate() const {
@@ -88,7 +83,10 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
 }
 
 EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
-    : options_(validated(options)), rig_(rig), imu_frontend_(rig.T_bi), standstill_(options.standstill) {
+    : options_(validatedOptions(options, "ekf-rio options")),
+      rig_(rig),
+      imu_frontend_(rig.T_bi),
+      standstill_(options.standstill) {
   if (rig.radars.empty()) throw std::invalid_argument("ekf-rio: the rig has no radar");
   for (std::size_t i = 0; i < rig.radars.size(); ++i) {
     EkfRioRadarOptions ro = options.radar;

@@ -61,16 +61,8 @@ std::string MrioEkfOptions::validate() const {
   return "";
 }
 
-namespace {
-const MrioEkfOptions& validated(const MrioEkfOptions& o) {
-  const std::string e = o.validate();
-  if (!e.empty()) throw std::invalid_argument("mrio-ekf options: " + e);
-  return o;
-}
-}  // namespace
-
 MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
-    : options_(validated(options)),
+    : options_(validatedOptions(options, "mrio-ekf options")),
       rig_(rig),
       imu_frontend_(rig.T_bi),
       ego_solver_(options.ego_velocity, rig),

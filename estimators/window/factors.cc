@@ -53,6 +53,12 @@ double RowLoss::apply(double r, double* jacobian_factor) const {
   return std::copysign(std::sqrt(rho), r);
 }
 
+double RowLoss::weight(double r) const {
+  const double s = r * r, c2 = scale * scale;
+  if (kind == Kind::kNone || s <= (kind == Kind::kHuber ? c2 : 0.0)) return 1.0;
+  return kind == Kind::kHuber ? scale / std::abs(r) : 1.0 / (1.0 + s / c2);
+}
+
 RowLoss::Kind rowLossFromString(const std::string& name) {
   if (name == "none") return RowLoss::Kind::kNone;
   if (name == "huber") return RowLoss::Kind::kHuber;
@@ -160,13 +166,6 @@ DopplerScanFactor::DopplerScanFactor(std::vector<Point> points, const Vec3& p_br
   mutable_parameter_block_sizes()->assign({kPoseSize, kSpeedBiasSize});
 }
 
-double DopplerScanFactor::dopplerResidual(int k, const double* pose, const double* speed_bias) const {
-  const Vec3 u = poseQuat(pose).conjugate() * Eigen::Map<const Vec3>(speed_bias);
-  const Eigen::Map<const Vec3> b_g(speed_bias + 6);
-  // h^T ((omega_m - b_g) x p) = offset part - h^T (b_g x p) = ... - b_g . (p x h) = ... + b_g . (h x p)
-  return offset_[k] + points_[k].h_b.dot(u) + b_g.dot(h_cross_p_[k]);
-}
-
 bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residuals,
                                  double** jacobians) const {
   const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
@@ -226,14 +225,7 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
         doppler = binnedDopplerMean(pt.doppler, pt.bin, -pt.h_b.dot(v_radar), s);
       }
       const double c = (doppler + pt.h_b.dot(scan.velocity_offset_b + lever_velocity)) * inv_sigma;
-      const double r = c + a.dot(x);
-      double w = 1.0;
-      if (loss.kind != RowLoss::Kind::kNone) {
-        // IRLS weight rho'(s): the Jacobian factor squared times rho(s) / s.
-        double f;
-        const double rr = loss.apply(r, &f);
-        w = std::abs(r) > 1e-12 ? f * rr / r : 1.0;
-      }
+      const double w = loss.weight(c + a.dot(x));
       info.noalias() += w * a * a.transpose();
       // Points without tangents (unknown angle noise) get neither half of the correction.
       const bool correct = eiv && (pt.t_az_b.squaredNorm() > 0.0 || pt.t_el_b.squaredNorm() > 0.0);

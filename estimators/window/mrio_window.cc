@@ -9,18 +9,9 @@
 
 namespace mrio {
 
-namespace {
-const WindowOptions& validated(const WindowOptions& o) {
-  const std::string e = o.validate();
-  if (!e.empty()) throw std::invalid_argument("mrio-window options: " + e);
-  return o;
-}
-}  // namespace
-
 MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
-    : options_(validated(options)),
-      rig_(rig),
-      front_(options.front_end, rig),
+    : rig_(rig),
+      front_(validatedOptions(options, "mrio-window options").front_end, rig),
       imu_frontend_(rig.T_bi),
       window_(options, rig),
       known_bin_(rig.radars.size(), 0.0) {

@@ -39,20 +39,21 @@ RowLoss lossOf(const WindowOptions& o) {
 }  // namespace
 
 SlidingWindow::SlidingWindow(const WindowOptions& options, const Rig& rig)
-    : options_(options), rig_(rig), noise_(noiseOf(options)), loss_(lossOf(options)) {
+    : options_(validatedOptions(options, "mrio-window options")),
+      rig_(rig),
+      noise_(noiseOf(options)),
+      loss_(lossOf(options)) {
   doppler_model_.sigma = options_.doppler_sigma;
   if (options_.errors_in_variables) {
     doppler_model_.azimuth_sigma = options_.front_end.ego_velocity.azimuth_sigma;
     doppler_model_.elevation_sigma = options_.front_end.ego_velocity.elevation_sigma;
   }
   doppler_model_.bin_sigma = options_.front_end.ego_velocity.doppler_bin_sigma;
-  const std::string e = options_.validate();
-  if (!e.empty()) throw std::invalid_argument("mrio-window options: " + e);
 }
 
 NavState SlidingWindow::newest() const {
   if (slots_.empty()) throw std::logic_error("SlidingWindow::newest on an empty window");
-  return outputOf(slots_.back(), nullptr).state;
+  return stateOf(slots_.back());
 }
 
 void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
@@ -299,20 +300,25 @@ std::vector<SmoothedSlot> SlidingWindow::flush() {
 
 EstimatorOutput SlidingWindow::outputOf(const Slot& s, const Vec3* accel_bias_var) const {
   EstimatorOutput o = s.in.realtime;
-  NavState& st = o.state;
+  o.state = stateOf(s);
+  if (accel_bias_var) o.state.accel_bias_var = *accel_bias_var;
+  o.smoothed = true;
+  return o;
+}
+
+NavState SlidingWindow::stateOf(const Slot& s) const {
+  NavState st = s.in.realtime.state;  // radar velocity, standstill flag and bias variance
   st.t = s.in.t;
   st.q_wb = poseQuat(s.pose.data());
   st.p_wb = posePos(s.pose.data());
   st.v_w = Eigen::Map<const Vec3>(s.speed_bias.data());
   st.accel_bias = Eigen::Map<const Vec3>(s.speed_bias.data() + 3);
   st.gyro_bias = Eigen::Map<const Vec3>(s.speed_bias.data() + 6);
-  if (accel_bias_var) st.accel_bias_var = *accel_bias_var;
   const Mat3 R = st.q_wb.toRotationMatrix();
   st.v_b = R.transpose() * st.v_w;
   st.omega_b = s.in.imu.gyro_b - st.gyro_bias;
   st.accel_corrected_b = s.in.imu.accel_b - st.accel_bias + R.transpose() * gravityWorld();
-  o.smoothed = true;
-  return o;
+  return st;
 }
 
 }  // namespace mrio

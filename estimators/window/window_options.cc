@@ -49,10 +49,10 @@ std::string WindowOptions::validate() const {
     return "reintegrate thresholds must be > 0";
   if (!(marginalization_eps > 0.0 && marginalization_eps < 1e-3))
     return "marginalization_eps must be in (0, 1e-3)";
-  for (const Stage1Options* s : {&front_end.stage1})
-    if (!(s->init_tilt_sigma > 0.0 && s->init_velocity_sigma > 0.0 && s->init_accel_bias_sigma > 0.0 &&
-          s->init_gyro_bias_sigma > 0.0))
-      return "front_end.stage1 init sigmas must be > 0 (the window's start prior)";
+  const Stage1Options& s = front_end.stage1;
+  if (!(s.init_tilt_sigma > 0.0 && s.init_velocity_sigma > 0.0 && s.init_accel_bias_sigma > 0.0 &&
+        s.init_gyro_bias_sigma > 0.0))
+    return "front_end.stage1 init sigmas must be > 0 (the window's start prior)";
   return "";
 }
 

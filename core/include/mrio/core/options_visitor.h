@@ -3,6 +3,7 @@
 // and documentation: each struct has `void visitOptions(OptionsVisitor&, T&)`.
 #include <Eigen/Core>
 #include <functional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,15 @@ class JsonEchoVisitor : public OptionsVisitor {
   void emit(const char* key, const std::string& json_value);
   std::string body_;
 };
+
+/// `options` when its validate() is empty; else throws std::invalid_argument "<what>: <error>".
+/// For constructors: members initialise from the checked options.
+template <typename Options>
+const Options& validatedOptions(const Options& options, const char* what) {
+  const std::string e = options.validate();
+  if (!e.empty()) throw std::invalid_argument(std::string(what) + ": " + e);
+  return options;
+}
 
 std::string jsonEscape(const std::string& s);
 std::string jsonNumber(double v);

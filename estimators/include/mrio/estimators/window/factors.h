@@ -26,8 +26,10 @@ struct RowLoss {
   enum class Kind { kNone, kHuber, kCauchy };
   Kind kind = Kind::kCauchy;
   double scale = 1.0;  ///< in units of the whitened residual
-  /// Returns the robust residual and writes the Jacobian row factor.
+                       /// Returns the robust residual and writes the Jacobian row factor.
   double apply(double r, double* jacobian_factor) const;
+  /// rho'(r^2): the weight of the row in iteratively reweighted least squares.
+  double weight(double r) const;
 };
 RowLoss::Kind rowLossFromString(const std::string& name);  ///< none | huber | cauchy, throws otherwise
 
@@ -61,8 +63,6 @@ class DopplerScanFactor : public ceres::CostFunction {
   DopplerScanFactor(std::vector<Point> points, const Eigen::Vector3d& p_br, const Eigen::Vector3d& omega_m_b,
                     const Eigen::Vector3d& velocity_offset_b, double sigma, const RowLoss& loss);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
-  /// The un-robustified residual of point k [m/s] (for gating).
-  double dopplerResidual(int k, const double* pose, const double* speed_bias) const;
 
  private:
   std::vector<Point> points_;

@@ -34,7 +34,6 @@ class MrioWindow : public EstimatorBase {
   void emitSmoothed(std::vector<SmoothedSlot>&& slots);
   NavState initialGuess(const NavState& front_end_state) const;
 
-  WindowOptions options_;
   Rig rig_;
   MrioEkf front_;
   ImuFrontend imu_frontend_;

@@ -89,6 +89,7 @@ class SlidingWindow {
                     std::vector<std::vector<int>>* blocks) const;
   void reintegrateIfNeeded(Slot& s);
   EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
+  NavState stateOf(const Slot& s) const;
 
   WindowOptions options_;
   Rig rig_;
