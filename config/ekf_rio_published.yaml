@@ -4,7 +4,9 @@
 # config/ekf_rio_published.yaml`) or copy the estimators section into a rig's config.
 #
 # Sources:
-#   [D]  christopherdoer/rio, ekf_rio/config/ekf_rio_default.yaml (Doer & Trommer, ENC 2020)
+#   [D]  christopherdoer/rio, ekf_rio/config/ekf_rio_default.yaml (Doer & Trommer, ENC 2020);
+#        the barometer model and its use from ekf_rio_filter.cpp (updateAltimeter), ekf_rio_ros.cpp
+#        (initImu, iterate) and baro_altimeter.h
 #   [C]  christopherdoer/rio, demo_datasets/*/calib_*.yaml (both published calibrations say the same)
 #   [R]  christopherdoer/rio, radar_ego_velocity_estimation/src/radar_ego_velocity_estimator.cpp
 #   [K]  Kim et al. 2025, EKF-RIO-TC: ekf_rio_tc/config/*/..._param.yaml and ekf_rio_filter.cpp
@@ -47,6 +49,10 @@ estimators:
     radar_frame_ms: 18.5                # [C] radar_frame_ms: clone at trigger + half the frame
     estimate_extrinsics: true           # [D] EKF-RIO calibrates l_b_r and q_b_r online
     estimate_time_offset: true          # [K] use_temp_calib: True
+    altimeter_update: true              # [D] altimeter_update: pressure as the negative height
+                                        #     h_neg = b_alt - p_z, applied once the filter time
+                                        #     reaches the reading, no gate
+    sigma_altimeter: 5.0                # [D] sigma_altimeter [m]
     init_mode: standstill               # [M] published: fixed (the first T_init of the recording);
                                         #     the fair-comparison exception of issue 4, see notes
     init_duration_s: 10.0               # [D] T_init [s]: fixed period, or the longest standstill used
@@ -55,6 +61,10 @@ estimators:
     b_0_a: [0.0, 0.0, 0.0]              # [D] b_0_a_* [m/s^2]
     b_0_w_deg: [0.0, 0.0, 0.0]          # [D] b_0_w_*_deg [deg/s] (the TI demo launch file sets z to -0.05)
     t_d_0: 0.0                          # [K] t_d_0 [s]
+    b_0_alt: 0.0                        # [D] b_0_alt [m], read but never applied there: b_alt
+                                        #     starts at the mean reading before initialisation
+                                        #     ([M] added to it; [M] without a reading then, the
+                                        #     first one after sets it)
     sigma_p: 0.0                        # [D] sigma_p [m]
     sigma_v: 0.0                        # [D] sigma_v [m/s]
     sigma_roll_pitch_deg: 0.0           # [D] sigma_roll_pitch_deg
@@ -64,11 +74,13 @@ estimators:
     sigma_l_b_r: [0.01, 0.01, 0.01]     # [D] sigma_l_b_r_* [m]
     sigma_eul_b_r_deg: [0.5, 0.5, 0.5]  # [D] sigma_eul_b_r_{roll,pitch,yaw}_deg
     sigma_t_d: 0.05                     # [K] sigma_t_d [s]
+    sigma_b_alt: 1.0                    # [D] sigma_b_alt [m]
     noise_psd_a: 0.03                   # [D] noise_psd_a [m/s^2/sqrt(Hz)]
     noise_psd_w_deg: 0.2                # [D] noise_psd_w_deg [deg/s/sqrt(Hz)]
     noise_psd_b_a: 0.00001              # [D] noise_psd_b_a (applied as psd^2 / dt per IMU sample, as [D]'s filter)
     noise_psd_b_w_deg: 0.00001          # [D] noise_psd_b_w_deg (likewise)
     noise_psd_t_d: 0.000005             # [K] noise_psd_t_d (likewise)
+    noise_psd_b_alt: 0.0001             # [D] noise_psd_b_alt [m] (likewise)
     static_accel_thresh: 0.15           # [K] ekf_rio_filter.cpp propagate(): |a_hat - g| < 0.15 m/s^2 and
     static_gyro_thresh: 0.015           # [K] |w_hat| < 0.015 rad/s: static; [M] or the standstill detector
                                         #     says static: time offset frozen (no noise, no update)

@@ -38,6 +38,8 @@ Measured measure(const std::string& name, const RunConfig& config, const Rig& ri
       } else if (auto* scan = std::get_if<RadarScan>(&msg)) {
         est->addRadarScan(*scan);
         ++scans;
+      } else if (auto* pressure = std::get_if<PressureSample>(&msg)) {
+        est->addPressure(*pressure);
       }
       for (const EstimatorOutput& o : est->takeOutputs())
         traj.push_back({o.state.t, {o.state.q_wb, o.state.p_wb}});
@@ -86,6 +88,7 @@ void registerBenchCommand(CLI::App& app) {
             using T = std::decay_t<decltype(m)>;
             if constexpr (std::is_same_v<T, ImuSample>) return m.t;
             if constexpr (std::is_same_v<T, RadarScan>) return m.t;
+            if constexpr (std::is_same_v<T, PressureSample>) return m.t;
             return 0;
           },
           msg);

@@ -19,6 +19,7 @@ namespace mrio::detail {
 inline constexpr const char* kImuType = "sensor_msgs/Imu";
 inline constexpr const char* kCloudType = "sensor_msgs/PointCloud2";
 inline constexpr const char* kHeaderType = "std_msgs/Header";
+inline constexpr const char* kFluidPressureType = "sensor_msgs/FluidPressure";
 inline constexpr const char* kPoseStampedType = "geometry_msgs/PoseStamped";
 inline constexpr const char* kOdometryType = "nav_msgs/Odometry";
 inline constexpr const char* kTfType = "tf2_msgs/TFMessage";

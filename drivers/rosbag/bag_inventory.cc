@@ -18,6 +18,7 @@ namespace mrio {
 namespace {
 
 using detail::kCloudType;
+using detail::kFluidPressureType;
 using detail::kHeaderType;
 using detail::kImuType;
 using detail::kOdometryType;
@@ -273,6 +274,9 @@ BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config
       requireTopic(inventory, radar.trigger_topic, {kHeaderType}, role + " trigger");
     }
   }
+
+  if (!config.pressure_topic.empty())
+    requireTopic(inventory, config.pressure_topic, {kFluidPressureType}, "pressure");
 
   if (config.ground_truth_topic == "auto") {
     const BagTopicInfo* gt = discoverSingle(inventory, {kPoseStampedType, kOdometryType}, "ground-truth",

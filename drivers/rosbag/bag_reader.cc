@@ -7,6 +7,7 @@
 #include <nav_msgs/Odometry.h>
 #include <ros/exception.h>
 #include <rosbag/view.h>
+#include <sensor_msgs/FluidPressure.h>
 #include <sensor_msgs/Imu.h>
 #include <std_msgs/Header.h>
 
@@ -51,7 +52,7 @@ struct RadarState {
   std::map<std::uint32_t, WaitingScan> waiting_scans;       // seq -> scan without trigger yet
 };
 
-enum class Role { kImu, kRadar, kTrigger, kGroundTruth };
+enum class Role { kImu, kRadar, kTrigger, kGroundTruth, kPressure };
 struct Route {
   Role role;
   int radar = -1;
@@ -210,6 +211,28 @@ struct BagReader::Impl {
     }
   }
 
+  void readPressure(const rosbag::MessageInstance& m) {
+    sensor_msgs::FluidPressure::ConstPtr msg = m.instantiate<sensor_msgs::FluidPressure>();
+    if (!msg)
+      throw std::runtime_error(fmt::format("{}: type {} is not {}", where(m.getTopic()), m.getDataType(),
+                                           detail::kFluidPressureType));
+    PressureSample s;
+    s.t = fromRosTime(msg->header.stamp);
+    s.pressure_pa = msg->fluid_pressure;
+    s.variance_pa2 = msg->variance;
+    // A barometer that reports nonsense is broken, not noisy: stop, naming the message.
+    if (!std::isfinite(s.pressure_pa) || !(s.pressure_pa > 0.0)) {
+      throw std::runtime_error(
+          fmt::format("{}: invalid fluid_pressure {} Pa at t={} (must be finite and > 0)",
+                      where(m.getTopic()), s.pressure_pa, formatTime(s.t)));
+    }
+    if (!std::isfinite(s.variance_pa2) || s.variance_pa2 < 0.0) {
+      throw std::runtime_error(fmt::format("{}: invalid variance {} Pa^2 at t={} (must be finite and >= 0)",
+                                           where(m.getTopic()), s.variance_pa2, formatTime(s.t)));
+    }
+    push(s.t, s);
+  }
+
   void readGroundTruth(const rosbag::MessageInstance& m) {
     StampedPose pose;
     const geometry_msgs::Pose* p = nullptr;
@@ -266,6 +289,9 @@ struct BagReader::Impl {
             case Role::kGroundTruth:
               readGroundTruth(m);
               break;
+            case Role::kPressure:
+              readPressure(m);
+              break;
             case Role::kTrigger: {
               std_msgs::Header::ConstPtr h = m.instantiate<std_msgs::Header>();
               if (!h) {
@@ -297,6 +323,9 @@ struct BagReader::Impl {
     } else if (scan) {
       t = scan->t;
       source = radars[static_cast<std::size_t>(scan->radar_id)].key;
+    } else if (const auto* pressure = std::get_if<PressureSample>(&msg)) {
+      t = pressure->t;
+      source = "pressure";
     } else {
       t = std::get<GroundTruthPose>(msg).pose.t;
       source = "ground_truth";
@@ -412,7 +441,10 @@ BagReader::BagReader(const std::string& path, const BagInputConfig& config)
     add(config.ground_truth_topic, {detail::kPoseStampedType, detail::kOdometryType}, "ground-truth",
         {Role::kGroundTruth});
   }
+  if (!config.pressure_topic.empty())
+    add(config.pressure_topic, {detail::kFluidPressureType}, "pressure", {Role::kPressure});
   if (!config.imu_topic.empty()) im.stats.count("imu", 0);
+  if (!config.pressure_topic.empty()) im.stats.count("pressure", 0);
   if (!config.ground_truth_topic.empty()) im.stats.count("ground_truth", 0);
 
   std::vector<std::string> topics;

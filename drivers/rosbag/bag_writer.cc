@@ -6,6 +6,7 @@
 #include <ros/exception.h>
 #include <ros/message_traits.h>
 #include <rosbag/bag.h>
+#include <sensor_msgs/FluidPressure.h>
 #include <sensor_msgs/Imu.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <std_msgs/Header.h>
@@ -186,6 +187,15 @@ void BagWriter::writeCloud(const std::string& topic, const std::string& frame_id
     if (!pt.p_r.allFinite() || !std::isfinite(pt.doppler)) msg.is_dense = false;
   }
   impl_->write(topic, stamp + record_offset_, msg);
+}
+
+void BagWriter::writePressure(const std::string& topic, const std::string& frame_id,
+                              const PressureSample& pressure) {
+  sensor_msgs::FluidPressure msg;
+  msg.header = impl_->header(frame_id, pressure.t, 0);
+  msg.fluid_pressure = pressure.pressure_pa;
+  msg.variance = pressure.variance_pa2;
+  impl_->write(topic, pressure.t + record_offset_, msg);
 }
 
 void BagWriter::writeHeader(const std::string& topic, const std::string& frame_id, Timestamp stamp,

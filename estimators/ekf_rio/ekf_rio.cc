@@ -36,12 +36,15 @@ std::string EkfRioOptions::validate() const {
   if (init_mode != "standstill" && init_mode != "fixed") return "init_mode must be standstill or fixed";
   if (!(init_duration_s > 0.0)) return "init_duration_s must be > 0";
   if (!(g_n > 0.0)) return "g_n must be > 0";
-  for (double s :
-       {sigma_p, sigma_v, sigma_roll_pitch_deg, sigma_yaw_deg, sigma_b_a, sigma_b_w_deg, sigma_t_d})
+  if (!(sigma_altimeter > 0.0)) return "sigma_altimeter must be > 0";
+  if (!std::isfinite(b_0_alt)) return "b_0_alt must be finite";
+  for (double s : {sigma_p, sigma_v, sigma_roll_pitch_deg, sigma_yaw_deg, sigma_b_a, sigma_b_w_deg, sigma_t_d,
+                   sigma_b_alt})
     if (!(s >= 0.0)) return "initial sigmas must be >= 0";
   if (!(sigma_l_b_r.minCoeff() >= 0.0 && sigma_eul_b_r_deg.minCoeff() >= 0.0))
     return "sigma_l_b_r and sigma_eul_b_r_deg must be >= 0";
-  for (double s : {noise_psd_a, noise_psd_w_deg, noise_psd_b_a, noise_psd_b_w_deg, noise_psd_t_d})
+  for (double s :
+       {noise_psd_a, noise_psd_w_deg, noise_psd_b_a, noise_psd_b_w_deg, noise_psd_t_d, noise_psd_b_alt})
     if (!(s >= 0.0)) return "noise PSDs must be >= 0";
   if (!(static_accel_thresh >= 0.0 && static_gyro_thresh >= 0.0)) return "static thresholds must be >= 0";
   if (!(max_imu_gap_s > 0.0)) return "max_imu_gap_s must be > 0";
@@ -56,6 +59,8 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
   v.field("radar_frame_ms", o.radar_frame_ms);
   v.field("estimate_extrinsics", o.estimate_extrinsics);
   v.field("estimate_time_offset", o.estimate_time_offset);
+  v.field("altimeter_update", o.altimeter_update);
+  v.field("sigma_altimeter", o.sigma_altimeter);
   v.choice("init_mode", o.init_mode, {"standstill", "fixed"});
   v.field("init_duration_s", o.init_duration_s);
   v.field("calib_gyro", o.calib_gyro);
@@ -63,6 +68,7 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
   v.field("b_0_a", o.b_0_a);
   v.field("b_0_w_deg", o.b_0_w_deg);
   v.field("t_d_0", o.t_d_0);
+  v.field("b_0_alt", o.b_0_alt);
   v.field("sigma_p", o.sigma_p);
   v.field("sigma_v", o.sigma_v);
   v.field("sigma_roll_pitch_deg", o.sigma_roll_pitch_deg);
@@ -72,11 +78,13 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
   v.field("sigma_l_b_r", o.sigma_l_b_r);
   v.field("sigma_eul_b_r_deg", o.sigma_eul_b_r_deg);
   v.field("sigma_t_d", o.sigma_t_d);
+  v.field("sigma_b_alt", o.sigma_b_alt);
   v.field("noise_psd_a", o.noise_psd_a);
   v.field("noise_psd_w_deg", o.noise_psd_w_deg);
   v.field("noise_psd_b_a", o.noise_psd_b_a);
   v.field("noise_psd_b_w_deg", o.noise_psd_b_w_deg);
   v.field("noise_psd_t_d", o.noise_psd_t_d);
+  v.field("noise_psd_b_alt", o.noise_psd_b_alt);
   v.field("static_accel_thresh", o.static_accel_thresh);
   v.field("static_gyro_thresh", o.static_gyro_thresh);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
@@ -169,6 +177,7 @@ void EkfRio::tryInitialize(const BodyImu& imu) {
   for (std::size_t k = 1; k < replay.size(); ++k) {
     propagate(replay[k], replay[k].t);
     last_imu_ = replay[k];
+    applyPressure();
   }
 }
 
@@ -195,6 +204,7 @@ void EkfRio::initialize(Timestamp t, const Eigen::Vector3d& mean_accel, const Ei
                       kDeg);
   setDiag(kBa, Eigen::Vector3d::Constant(options_.sigma_b_a));
   setDiag(kBg, Eigen::Vector3d::Constant(options_.sigma_b_w_deg * kDeg));
+  P_(kBalt, kBalt) = options_.sigma_b_alt * options_.sigma_b_alt;
   for (int i = 0; i < static_cast<int>(radars_.size()); ++i) {
     const int r = radarIndex(i);
     if (options_.estimate_extrinsics) {
@@ -207,6 +217,7 @@ void EkfRio::initialize(Timestamp t, const Eigen::Vector3d& mean_accel, const Ei
   initialized_ = true;
   notes_.push_back(how);
   stats_.count("init/time_ns", t);
+  setBaroReference(t);
 }
 
 // ---- propagation -------------------------------------------------------------------------------
@@ -230,6 +241,7 @@ void EkfRio::addImu(const ImuSample& raw) {
     tryInitialize(imu);
     if (!initialized_ || t_filter_ >= imu.t) {
       last_imu_ = imu;
+      if (initialized_) applyPressure();
       return;
     }
   }
@@ -257,6 +269,8 @@ void EkfRio::addImu(const ImuSample& raw) {
     propagate(imu, imu.t);
     last_imu_ = imu;
   }
+  // Barometer readings the filter time has reached (before the radar, as the published loop).
+  applyPressure();
   // Radar updates whose frames have ended.
   for (std::size_t k = 0; k < pending_.size();) {
     if (pending_[k].cloned && pending_[k].t_update <= imu.t) {
@@ -326,6 +340,7 @@ void EkfRio::propagateCovariance(const Eigen::Vector3d& f, const Eigen::Vector3d
   P.block<3, 3>(kTheta, kTheta).diagonal().array() += sw * sw * dt;
   P.block<3, 3>(kBa, kBa).diagonal().array() += sba * sba / dt_sample * share;
   P.block<3, 3>(kBg, kBg).diagonal().array() += sbw * sbw / dt_sample * share;
+  P(kBalt, kBalt) += options_.noise_psd_b_alt * options_.noise_psd_b_alt / dt_sample * share;
   if (options_.estimate_time_offset && !is_static_) {
     const double std_td = options_.noise_psd_t_d;
     for (int i = 0; i < static_cast<int>(radars_.size()); ++i) {
@@ -441,7 +456,7 @@ void EkfRio::processScan(PendingScan& s) {
     H.block<3, 3>(0, r + 3) = J.d_phi;
     if (options_.estimate_time_offset && !s.static_at_clone) H.block<3, 1>(0, r + 6) = J.d_td;
     if (s.static_at_clone) stats_.count("ekf_rio/time_offset_frozen");
-    const bool accepted = update(est.v_r - predicted, H, est.cov, gate_chi2_ > 0.0);
+    const bool accepted = update<3>(est.v_r - predicted, H, est.cov, gate_chi2_);
     stats_.count(accepted ? "ekf_rio/radar_updates" : "ekf_rio/radar_gated");
   }
   removeClone(s.clone_index);
@@ -476,22 +491,25 @@ void EkfRio::processScan(PendingScan& s) {
   emitSlotOutput(std::move(state), std::move(ego));
 }
 
-bool EkfRio::update(const Eigen::Vector3d& r, const Eigen::MatrixXd& H, const Eigen::Matrix3d& R, bool gate) {
-  // H is zero outside a few columns (the clone's and the radar's): P H^T from those alone.
+template <int Dim>
+bool EkfRio::update(const Eigen::Matrix<double, Dim, 1>& r, const Eigen::MatrixXd& H,
+                    const Eigen::Matrix<double, Dim, Dim>& R, double gate_chi2) {
+  // H is zero outside a few columns (the clone's and the radar's, or position and b_alt): P H^T
+  // from those alone.
   std::vector<int> cols;
   for (int j = 0; j < static_cast<int>(H.cols()); ++j)
     if (H.col(j).squaredNorm() > 0.0) cols.push_back(j);
-  Eigen::MatrixXd PHt = Eigen::MatrixXd::Zero(P_.rows(), 3);  // n x 3
+  Eigen::MatrixXd PHt = Eigen::MatrixXd::Zero(P_.rows(), Dim);  // n x Dim
   for (int j : cols) PHt.noalias() += P_.col(j) * H.col(j).transpose();
-  Eigen::Matrix3d S = R;
+  Eigen::Matrix<double, Dim, Dim> S = R;
   for (int j : cols) S.noalias() += H.col(j) * PHt.row(j);
-  const Eigen::LLT<Eigen::Matrix3d> llt(S);
+  const Eigen::LLT<Eigen::Matrix<double, Dim, Dim>> llt(S);
   if (llt.info() != Eigen::Success) {
     stats_.count("ekf_rio/update_singular");
     return false;
   }
-  if (gate && r.dot(llt.solve(r)) >= gate_chi2_) return false;
-  const Eigen::MatrixXd K = llt.solve(PHt.transpose()).transpose();  // n x 3
+  if (gate_chi2 > 0.0 && r.dot(llt.solve(r)) >= gate_chi2) return false;
+  const Eigen::MatrixXd K = llt.solve(PHt.transpose()).transpose();  // n x Dim
   // Joseph form (I - K H) P (I - K H)^T + K R K^T, expanded (exact for any gain, O(n^2)):
   // P + K S K^T - K (P H^T)^T - (P H^T) K^T = P + K M^T + M K^T with M = K S / 2 - P H^T.
   const Eigen::MatrixXd M = 0.5 * K * S - PHt;
@@ -507,6 +525,7 @@ void EkfRio::correct(const Eigen::VectorXd& dx) {
   q_wb_ = (q_wb_ * expQuat(dx.segment<3>(kTheta))).normalized();
   b_a_ += dx.segment<3>(kBa);
   b_g_ += dx.segment<3>(kBg);
+  b_alt_ += dx(kBalt);
   for (int i = 0; i < static_cast<int>(radars_.size()); ++i) {
     const int r = radarIndex(i);
     RadarState& rs = radars_[static_cast<std::size_t>(i)];
@@ -524,7 +543,96 @@ void EkfRio::correct(const Eigen::VectorXd& dx) {
   }
 }
 
+// ---- barometer ---------------------------------------------------------------------------------
+
+void EkfRio::addPressure(const PressureSample& p) {
+  stats_.count("baro/samples");
+  if (!options_.altimeter_update) return;
+  if (!(std::isfinite(p.pressure_pa) && p.pressure_pa > 0.0)) {
+    stats_.count("baro/invalid_dropped");
+    return;
+  }
+  if (!initialized_) {
+    // Kept for the offset: the readings of the initial period (at most init_duration_s long).
+    baro_init_.push_back(p);
+    const Timestamp keep = fromSeconds(options_.init_duration_s + 1.0);
+    while (baro_init_.front().t < p.t - keep) baro_init_.pop_front();
+    return;
+  }
+  baro_pending_.push_back(p);
+  if (baro_pending_.size() > kMaxPendingPressure) {
+    // No IMU for a long while: the oldest readings go (the filter cannot reach them in time).
+    baro_pending_.pop_front();
+    stats_.count("baro/dropped_no_imu");
+  }
+  applyPressure();
+}
+
+void EkfRio::setBaroReference(Timestamp t_init) {
+  // As the published filter: the offset is the mean negative height of the readings before
+  // initialisation (here those of the averaged initial period), so the odometry origin is at
+  // height 0. Readings after the initial time wait for the filter to reach them.
+  double sum = 0.0;
+  int n = 0;
+  for (const PressureSample& p : baro_init_) {
+    if (p.t > t_init) {
+      baro_pending_.push_back(p);
+    } else if (p.t >= init_since_) {
+      sum += baroNegativeHeight(p.pressure_pa);
+      ++n;
+    }
+  }
+  baro_init_.clear();
+  if (n == 0) return;  // the first reading after initialisation sets it
+  b_alt_ = sum / n + options_.b_0_alt;
+  baro_referenced_ = true;
+  stats_.count("baro/reference_samples", n);
+  std::ostringstream note;
+  note << "barometer: offset b_alt " << b_alt_ << " m from the mean of " << n
+       << " pressure readings over the initial period";
+  notes_.push_back(note.str());
+}
+
+void EkfRio::applyPressure() {
+  while (!baro_pending_.empty() && baro_pending_.front().t <= t_filter_) {
+    const PressureSample p = baro_pending_.front();
+    baro_pending_.pop_front();
+    updateBaro(p);
+  }
+}
+
+void EkfRio::updateBaro(const PressureSample& p) {
+  const double z = baroNegativeHeight(p.pressure_pa);
+  if (!baro_referenced_) {
+    // [M] No reading in the initial period (the published filter starts b_alt at 0 then): the
+    // first one sets the reference at the current height and is not used as a measurement.
+    b_alt_ = z + p_w_.z() + options_.b_0_alt;
+    baro_referenced_ = true;
+    std::ostringstream note;
+    note << "barometer: no pressure reading in the initial period; offset b_alt " << b_alt_
+         << " m from the first reading, at t=" << formatTime(p.t);
+    notes_.push_back(note.str());
+    return;
+  }
+  ScopedTimer timer(stats_, "baro_update");
+  // The published update at the current filter time (the first IMU sample at or after the
+  // reading), sigma_altimeter as the noise, no gate.
+  const RioBaroJacobian J = baroJacobian(p_w_, b_alt_);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, P_.rows());
+  H.block<1, 3>(0, kP) = J.d_p;
+  H(0, kBalt) = J.d_b_alt;
+  const Eigen::Matrix<double, 1, 1> r(z - predictBaroNegativeHeight(p_w_, b_alt_));
+  const Eigen::Matrix<double, 1, 1> R(options_.sigma_altimeter * options_.sigma_altimeter);
+  if (update<1>(r, H, R, 0.0)) stats_.count("ekf_rio/baro_updates");
+}
+
 void EkfRio::finish() {
+  // Readings after the last IMU sample cannot be reached.
+  if (!baro_pending_.empty())
+    stats_.count("baro/dropped_at_end", static_cast<std::int64_t>(baro_pending_.size()));
+  baro_pending_.clear();
+  if (options_.altimeter_update && stats_.counter("baro/samples") == 0)
+    notes_.push_back("barometer: no pressure readings (input.pressure_topic), so no altimeter update");
   // Frames already cloned are updated with the gyro samples they have; the others are dropped.
   while (!pending_.empty()) {
     PendingScan s = std::move(pending_.front());

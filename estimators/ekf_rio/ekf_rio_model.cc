@@ -40,6 +40,26 @@ RioRadarJacobian radarVelocityJacobian(const RioCloneState& x, const Pose3& T_br
   return J;
 }
 
+// ---- barometer -------------------------------------------------------------------------------
+
+double baroNegativeHeight(double pressure_pa) {
+  // The published constants: standard gravity, molar mass of dry air, the gas constant and the
+  // sea-level temperature and pressure of the standard atmosphere (isothermal barometric formula).
+  constexpr double g_0 = 9.80665, M = 0.0289644, R = 8.3144598, T_0 = 288.15, P_0 = 101320.0;
+  return R * T_0 / (g_0 * M) * std::log(pressure_pa / P_0);
+}
+
+double predictBaroNegativeHeight(const Eigen::Vector3d& p_w, double b_alt) { return b_alt - p_w.z(); }
+
+RioBaroJacobian baroJacobian(const Eigen::Vector3d& p_w, double b_alt) {
+  (void)p_w;
+  (void)b_alt;
+  RioBaroJacobian J;
+  J.d_p = Eigen::RowVector3d(0.0, 0.0, -1.0);
+  J.d_b_alt = 1.0;
+  return J;
+}
+
 // ---- radar front end --------------------------------------------------------------------------
 
 std::string EkfRioRadarOptions::validate() const {

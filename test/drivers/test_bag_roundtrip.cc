@@ -2,6 +2,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <rosbag/bag.h>
+#include <sensor_msgs/FluidPressure.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <unistd.h>
 
@@ -31,6 +32,7 @@ Timestamp sec(double s) { return fromSeconds(s); }
 Timestamp stampOf(const BagMessage& m) {
   if (const auto* imu = std::get_if<ImuSample>(&m)) return imu->t;
   if (const auto* scan = std::get_if<RadarScan>(&m)) return scan->t;
+  if (const auto* pressure = std::get_if<PressureSample>(&m)) return pressure->t;
   return std::get<GroundTruthPose>(m).pose.t;
 }
 
@@ -623,6 +625,94 @@ TEST(BagReader, ImuOrientationGroundTruthAndNanPoints) {
   EXPECT_EQ(stats.counter("radar0/points"), 2);
   EXPECT_EQ(stats.counter("imu"), 2);
   EXPECT_EQ(stats.counter("ground_truth"), 1);
+}
+
+// ---------- barometer ----------
+
+PressureSample pressureAt(Timestamp t, double pa, double variance = 4.0) {
+  PressureSample p;
+  p.t = t;
+  p.pressure_pa = pa;
+  p.variance_pa2 = variance;
+  return p;
+}
+
+TEST(BagReader, PressureComesInTimeOrderWithImuAndRadar) {
+  TempDir dir;
+  const std::string path = dir.file("baro.bag");
+  {
+    BagWriter w(path);
+    // Record order is not header order: the barometer's messages are recorded late.
+    for (int i = 0; i < 20; ++i) w.writeImu("/imu", "imu", imuAt(sec(2.0 + 0.005 * i)));
+    w.writeCloud("/radar", "radar", sec(2.042), makePoints(3, 0));
+    w.setRecordTimeOffset(sec(0.2));
+    for (int i = 0; i < 5; ++i)
+      w.writePressure("/baro", "baro", pressureAt(sec(2.001 + 0.02 * i), 100184.0 + i));
+  }
+  BagInputConfig in;
+  in.pressure_topic = "/baro";
+  const BagInputConfig cfg = resolveInput(inspectBag(path), in, nullptr);
+  EXPECT_EQ(cfg.pressure_topic, "/baro");
+  RunStats stats;
+  const auto messages = readAll(path, cfg, &stats);
+  EXPECT_TRUE(monotonic(messages));
+  const auto baro = only<PressureSample>(messages);
+  ASSERT_EQ(baro.size(), 5u);
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(baro[static_cast<std::size_t>(i)].t, sec(2.001 + 0.02 * i));
+    EXPECT_EQ(baro[static_cast<std::size_t>(i)].pressure_pa, 100184.0 + i);
+    EXPECT_EQ(baro[static_cast<std::size_t>(i)].variance_pa2, 4.0);
+  }
+  EXPECT_EQ(only<ImuSample>(messages).size(), 20u);
+  EXPECT_EQ(only<RadarScan>(messages).size(), 1u);
+  EXPECT_EQ(stats.counter("pressure"), 5);
+  EXPECT_EQ(stats.counter("pressure/late_dropped"), 0);
+  // Not configured: not read.
+  in.pressure_topic.clear();
+  EXPECT_TRUE(only<PressureSample>(readAll(path, resolveInput(inspectBag(path), in, nullptr))).empty());
+  // A configured topic must exist and be a FluidPressure.
+  in.pressure_topic = "/barometer";
+  EXPECT_THAT(errorOf([&] { resolveInput(inspectBag(path), in, nullptr); }),
+              AllOf(HasSubstr(path), HasSubstr("pressure topic /barometer"), HasSubstr("not found")));
+  in.pressure_topic = "/imu";
+  EXPECT_THAT(
+      errorOf([&] { resolveInput(inspectBag(path), in, nullptr); }),
+      AllOf(HasSubstr("pressure topic /imu is sensor_msgs/Imu"), HasSubstr("sensor_msgs/FluidPressure")));
+}
+
+TEST(BagReader, InvalidPressureNamesTopicAndTime) {
+  TempDir dir;
+  struct Case {
+    const char* name;
+    double pressure, variance;
+    const char* what;
+  };
+  const Case cases[] = {
+      {"nan", std::numeric_limits<double>::quiet_NaN(), 0.0, "invalid fluid_pressure nan Pa"},
+      {"negative", -5.0, 0.0, "invalid fluid_pressure -5 Pa"},
+      {"zero", 0.0, 0.0, "invalid fluid_pressure 0 Pa"},
+      {"infinite variance", 100184.0, std::numeric_limits<double>::infinity(), "invalid variance inf Pa^2"},
+      {"negative variance", 100184.0, -1.0, "invalid variance -1 Pa^2"}};
+  for (const Case& c : cases) {
+    const std::string path = dir.file(std::string(c.name) + ".bag");
+    {
+      rosbag::Bag bag(path, rosbag::bagmode::Write);
+      sensor_msgs::FluidPressure good;
+      good.header.stamp = ros::Time(3.0);
+      good.fluid_pressure = 100184.0;
+      bag.write("/baro", ros::Time(3.0), good);
+      sensor_msgs::FluidPressure bad = good;
+      bad.header.stamp = ros::Time(3.25);
+      bad.fluid_pressure = c.pressure;
+      bad.variance = c.variance;
+      bag.write("/baro", ros::Time(3.25), bad);
+    }
+    BagInputConfig cfg;
+    cfg.pressure_topic = "/baro";
+    EXPECT_THAT(errorOf([&] { readAll(path, cfg); }), AllOf(HasSubstr("bag " + path + ": topic /baro: "),
+                                                            HasSubstr(c.what), HasSubstr("t=3.250000000")))
+        << c.name;
+  }
 }
 
 }  // namespace

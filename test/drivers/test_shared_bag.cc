@@ -119,6 +119,40 @@ TEST(SharedBag, ReadsAllScansPairedWithTriggersInHeaderTimeOrder) {
   EXPECT_NEAR(static_cast<double>(zeros) / static_cast<double>(dopplers.size()), 0.48, 0.03);
 }
 
+TEST(SharedBag, BarometerReadingsComeWithTheImuInTimeOrder) {
+  REQUIRE_SHARED_BAG(path);
+  BagInputConfig cfg;
+  cfg.imu_topic = kImu;
+  cfg.pressure_topic = "/sensor_platform/baro";
+  BagReader reader(path, cfg);
+  std::size_t n = 0;
+  double lo = 1e9, hi = 0.0;
+  Timestamp last = std::numeric_limits<Timestamp>::min();
+  bool ordered = true;
+  BagMessage m;
+  while (reader.next(&m)) {
+    Timestamp t = 0;
+    if (const auto* imu = std::get_if<ImuSample>(&m)) {
+      t = imu->t;
+    } else if (const auto* p = std::get_if<PressureSample>(&m)) {
+      t = p->t;
+      ++n;
+      lo = std::min(lo, p->pressure_pa);
+      hi = std::max(hi, p->pressure_pa);
+      EXPECT_EQ(p->variance_pa2, 0.0);  // the driver reports no variance
+    }
+    ordered &= t >= last;
+    last = t;
+  }
+  EXPECT_TRUE(ordered);
+  // ~51 Hz over the 40.4 s: 2057 readings of 100146..100218 Pa (~95 m above the standard sea
+  // level; 2 Pa steps, ~0.9 m of noise, while the hand-held loop stays within a metre).
+  EXPECT_EQ(n, 2057u);
+  EXPECT_EQ(reader.stats().counter("pressure"), 2057);
+  EXPECT_GT(lo, 100100.0);
+  EXPECT_LT(hi, 100260.0);
+}
+
 TEST(SharedBag, ZeroConfigDiscoveryFindsImuRadarAndTrigger) {
   REQUIRE_SHARED_BAG(path);
   std::vector<std::string> notes;

@@ -1,6 +1,8 @@
-// ekf-rio: the radar measurement's analytic Jacobians against numeric differences of the full
-// measurement function, the published front end, and online extrinsic and temporal calibration on
-// a synthetic handheld-like run (3D motion, two lever-armed radars seeing static scatterers).
+// ekf-rio: the radar and barometer measurements' analytic Jacobians against numeric differences
+// of the full measurement functions, the published front end, online extrinsic and temporal
+// calibration, and the barometer bounding a vertical drift, on a synthetic handheld-like run (3D
+// motion, two lever-armed radars seeing static scatterers, a barometer).
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -133,6 +135,41 @@ TEST(EkfRioModel, PredictionIsTheRadarVelocity) {
   EXPECT_NEAR(v_r.z(), 0.0, 1e-12);
 }
 
+TEST(EkfRioModel, BaroJacobianMatchesNumericDifferences) {
+  std::mt19937 rng(4);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const double h = 1e-6;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Vec3 p(5.0 * n(rng), 5.0 * n(rng), 50.0 * n(rng));
+    const double b = 300.0 * n(rng);
+    const RioBaroJacobian A = baroJacobian(p, b);
+    // Error states are additive for position and offset (EkfRio::correct).
+    Eigen::RowVector4d N, J;
+    for (int k = 0; k < 4; ++k) {
+      Vec3 dp = Vec3::Zero();
+      double db = 0.0;
+      (k < 3 ? dp(k) : db) = h;
+      N(k) =
+          (predictBaroNegativeHeight(p + dp, b + db) - predictBaroNegativeHeight(p - dp, b - db)) / (2.0 * h);
+    }
+    J << A.d_p, A.d_b_alt;
+    EXPECT_LT((J - N).norm(), 1e-6) << "analytic " << J << "\nnumeric " << N;
+  }
+  // World z is up: rising lowers the (negative-height) reading one for one.
+  EXPECT_DOUBLE_EQ(predictBaroNegativeHeight(Vec3(0.0, 0.0, 2.0), -300.0), -302.0);
+}
+
+TEST(EkfRioModel, PressureIsTheNegativeHeightOfTheStandardAtmosphere) {
+  // The isothermal barometric formula p = P_0 exp(-g_0 M h / (R T_0)), solved for -h.
+  const double k = 8.3144598 * 288.15 / (9.80665 * 0.0289644);  // ~8434 m scale height
+  EXPECT_NEAR(baroNegativeHeight(101320.0), 0.0, 1e-12);
+  for (double height : {-20.0, 1.0, 115.0, 2500.0})
+    EXPECT_NEAR(baroNegativeHeight(101320.0 * std::exp(-height / k)), -height, 1e-9) << height;
+  // Near sea level 1 Pa is ~8.3 cm: a pressure 12 Pa lower is ~1 m higher.
+  EXPECT_NEAR(baroNegativeHeight(101308.0), -0.999, 0.002);
+  EXPECT_FALSE(std::isfinite(baroNegativeHeight(0.0)));
+}
+
 // ---- front end --------------------------------------------------------------------------------
 
 RadarScan syntheticScan(const Vec3& v_r, std::mt19937& rng, int n, double noise, double outlier_share = 0.0) {
@@ -229,7 +266,20 @@ struct SyntheticRun {
   std::vector<Pose3> T_true;  ///< the true extrinsics
   double td_true = 0.0;       ///< radar time stamps are this much early
   double duration = 60.0;
+  /// [s] the radars see nothing from outage_from on (their scans come, empty) and the
+  /// accelerometer's z offset grows by accel_z_step [m/s^2] then: the IMU alone drifts in height.
+  double outage_from = 1e9;
+  double accel_z_step = 0.0;
+  // Barometer at 50 Hz: the standard-atmosphere pressure at altitude + the rig's height.
+  bool pressure = false;
+  double pressure_from = 0.0;     ///< [s] first reading
+  double altitude = 300.0;        ///< [m] of the odometry origin
+  double pressure_noise_m = 0.5;  ///< [m] reading noise, as height
 };
+
+double standardPressure(double height_m) {
+  return 101320.0 * std::exp(-height_m * 9.80665 * 0.0289644 / (8.3144598 * 288.15));
+}
 
 // Feeds the estimator in time order; returns nothing, the estimator holds the result.
 void simulate(const SyntheticRun& run, Estimator& est, std::uint32_t seed) {
@@ -249,9 +299,18 @@ void simulate(const SyntheticRun& run, Estimator& est, std::uint32_t seed) {
   int k_imu = 1;
   std::vector<double> next_scan(run.rig.radars.size());
   for (std::size_t i = 0; i < next_scan.size(); ++i) next_scan[i] = 0.05 + 0.03 * static_cast<double>(i);
+  double next_pressure = run.pressure_from + 0.003;
   while (true) {
     const double t_imu = k_imu * imu_dt;
     if (t_imu > run.duration) break;
+    while (run.pressure && next_pressure <= t_imu) {
+      PressureSample p;
+      p.t = fromSeconds(next_pressure);
+      p.pressure_pa =
+          standardPressure(run.altitude + m.position(next_pressure).z() + run.pressure_noise_m * n(rng));
+      est.addPressure(p);
+      next_pressure += 0.02;
+    }
     // Radar scans stamped before this IMU sample go first.
     for (std::size_t i = 0; i < next_scan.size(); ++i) {
       while (next_scan[i] - run.td_true <= t_imu) {
@@ -266,6 +325,7 @@ void simulate(const SyntheticRun& run, Estimator& est, std::uint32_t seed) {
         scan.t = fromSeconds(t_stamp);
         scan.radar_id = static_cast<int>(i);
         for (const Vec3& s : scatterers) {
+          if (t_meas >= run.outage_from) break;
           const Vec3 p_r = T.R().transpose() * (R.transpose() * (s - p) - T.p);
           const double r = p_r.norm();
           if (r < 1.0 || r > 15.0 || p_r.x() < 0.5 * r) continue;  // ~60 deg cone
@@ -288,6 +348,7 @@ void simulate(const SyntheticRun& run, Estimator& est, std::uint32_t seed) {
     s.gyro_i = m.omega(t_mid) + b_g + gyro_noise / std::sqrt(imu_dt) * Vec3(n(rng), n(rng), n(rng));
     s.accel_i = R.transpose() * (m.accel(t_mid) - g_w) + b_a +
                 accel_noise / std::sqrt(imu_dt) * Vec3(n(rng), n(rng), n(rng));
+    if (t_imu >= run.outage_from) s.accel_i.z() += run.accel_z_step;
     est.addImu(s);
     ++k_imu;
   }
@@ -341,6 +402,8 @@ TEST(EkfRio, TracksASyntheticHandheldRun) {
   EXPECT_LT((last.gyro_bias - Vec3(0.002, -0.001, 0.0015)).norm(), 3e-4);
   ASSERT_FALSE(est->notes().empty());
   EXPECT_NE(est->notes().front().find("standstill"), std::string::npos) << est->notes().front();
+  // altimeter_update is on by default: a run without a barometer says so.
+  EXPECT_THAT(est->notes(), ::testing::Contains(::testing::HasSubstr("no pressure readings")));
 }
 
 TEST(EkfRio, RecoversPerturbedExtrinsicsOfEachRadar) {
@@ -424,6 +487,63 @@ TEST(EkfRio, FixedInitialPeriodAsPublished) {
   EXPECT_NEAR(toSeconds(est.stats().counter("init/time_ns")), 2.0, 0.02);
 }
 
+// A radar outage (20 s of empty scans) with an accelerometer z offset the filter has not seen
+// (0.05 m/s^2): the IMU alone drifts ~10 m in height, and the filter knows it (its sigma grows).
+// With the barometer at the published sigma of 5 m the height error and the filter's own sigma
+// stay below 1 m. A dropped update fails the first expectation, a sign-flipped one the second.
+TEST(EkfRio, BarometerBoundsTheHeightDriftOfARadarOutage) {
+  SyntheticRun run = twoRadarRun();
+  run.duration = 30.0;
+  run.outage_from = 10.0;
+  run.accel_z_step = 0.05;
+  run.pressure = true;
+  const HandheldMotion m;
+  double end_error[2] = {0.0, 0.0}, end_sigma[2] = {0.0, 0.0};
+  for (bool baro : {false, true}) {
+    EkfRioOptions o = testOptions();
+    o.altimeter_update = baro;
+    EkfRio est(o, run.rig);
+    simulate(run, est, 16);
+    ASSERT_TRUE(est.initialized());
+    const NavState s = est.currentState();
+    end_error[baro] = s.p_wb.z() - m.position(toSeconds(s.t)).z();
+    end_sigma[baro] = std::sqrt(est.covariance()(EkfRio::kP + 2, EkfRio::kP + 2));
+    std::cout << (baro ? "with" : "without") << " the barometer: height error at the end " << end_error[baro]
+              << " m (filter sigma " << end_sigma[baro] << " m), offset b_alt " << est.baroOffset() << " m, "
+              << est.stats().counter("ekf_rio/baro_updates") << " barometer updates\n";
+    if (baro) {
+      EXPECT_GT(est.stats().counter("ekf_rio/baro_updates"), 1300);
+      // The offset starts at the mean reading of the standstill: the origin's negative height.
+      EXPECT_GT(est.stats().counter("baro/reference_samples"), 100);
+      EXPECT_THAT(est.notes(), ::testing::Contains(::testing::HasSubstr("barometer: offset")));
+      EXPECT_NEAR(est.baroOffset(), -run.altitude, 0.5);
+    } else {
+      EXPECT_EQ(est.stats().counter("ekf_rio/baro_updates"), 0);
+      EXPECT_GT(est.stats().counter("baro/samples"), 1400);  // counted, not used
+      EXPECT_EQ(est.baroOffset(), 0.0);
+    }
+  }
+  EXPECT_GT(std::abs(end_error[0]), 5.0);
+  EXPECT_GT(end_sigma[0], 2.0);
+  EXPECT_LT(std::abs(end_error[1]), 1.0);
+  EXPECT_LT(end_sigma[1], 1.0);
+}
+
+TEST(EkfRio, FirstBarometerReadingIsTheReferenceWithoutInitialOnes) {
+  SyntheticRun run = twoRadarRun();
+  run.duration = 8.0;
+  run.pressure = true;
+  run.pressure_from = 5.0;  // after the standstill
+  EkfRio est(testOptions(), run.rig);
+  simulate(run, est, 17);
+  ASSERT_TRUE(est.initialized());
+  EXPECT_EQ(est.stats().counter("baro/reference_samples"), 0);
+  EXPECT_THAT(est.notes(), ::testing::Contains(::testing::HasSubstr("first reading")));
+  // 150 readings, the first one the reference, the rest updates; the offset stays near the truth.
+  EXPECT_EQ(est.stats().counter("ekf_rio/baro_updates"), est.stats().counter("baro/samples") - 1);
+  EXPECT_NEAR(est.baroOffset(), -run.altitude, 1.5);
+}
+
 TEST(EkfRio, RejectsInvalidOptionsAndRadarIds) {
   Rig rig = twoRadarRun().rig;
   EkfRioOptions o;
@@ -431,6 +551,12 @@ TEST(EkfRio, RejectsInvalidOptionsAndRadarIds) {
   EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
   o = EkfRioOptions();
   o.radar.outlier_prob = 1.5;
+  EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
+  o = EkfRioOptions();
+  o.sigma_altimeter = 0.0;
+  EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
+  o = EkfRioOptions();
+  o.noise_psd_b_alt = -1.0;
   EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
   EXPECT_THROW(EkfRio(EkfRioOptions(), Rig()), std::invalid_argument);
   EkfRio est(EkfRioOptions(), rig);

@@ -35,6 +35,7 @@ TEST(RunConfig, ShippedConfigLoads) {
   const RunConfig c = loadRunConfig(path);
   EXPECT_EQ(c.source, path);
   EXPECT_EQ(c.input.imu_topic, "/sensor_platform/imu");
+  EXPECT_EQ(c.input.pressure_topic, "/sensor_platform/baro");
   EXPECT_EQ(c.imu_frame, "base_link");
   ASSERT_EQ(c.radars.size(), 1u);
   const RadarSetup& r = c.radars[0];
@@ -58,6 +59,7 @@ TEST(RunConfig, ShippedConfigLoads) {
 TEST(RunConfig, EmptyConfigIsAllDefaults) {
   const RunConfig c = loadRunConfigFromString("", "empty.yaml");
   EXPECT_EQ(c.source, "empty.yaml");
+  EXPECT_EQ(c.input.pressure_topic, "");  // no barometer unless configured
   EXPECT_TRUE(c.radars.empty());
   EXPECT_FALSE(c.T_bi.has_value());
   EXPECT_EQ(c.body_frame, "base_link");
@@ -69,6 +71,7 @@ TEST(RunConfig, UnknownKeysNameFileAndFullPath) {
   EXPECT_CONTAINS(msg, "run.yaml: key 'estimators.mrio_ekf.stage1.accel_noisee' is not a known key");
   EXPECT_CONTAINS(errorOf("radar:\n  - topic: /a\n"), "run.yaml: key 'radar' is not a known key");
   EXPECT_CONTAINS(errorOf("input:\n  imu_topik: /imu\n"), "key 'input.imu_topik'");
+  EXPECT_CONTAINS(errorOf("input:\n  pressure_topik: /baro\n"), "key 'input.pressure_topik'");
   EXPECT_CONTAINS(errorOf("imu:\n  frame: imu_link\n"), "key 'imu.frame'");
   EXPECT_CONTAINS(errorOf("radar_defaults:\n  inner_radiuss: 0.3\n"), "key 'radar_defaults.inner_radiuss'");
   EXPECT_CONTAINS(errorOf("map:\n  voxel: 0.2\n"), "key 'map.voxel'");
@@ -164,6 +167,15 @@ TEST(RunConfig, RadarsInheritTheDefaultFilterAndKeepTheirOwnFields) {
   EXPECT_DOUBLE_EQ(c.radars[1].filter->max_abs_doppler, 4.0);
   EXPECT_EQ(c.radars[1].name, "rear");
   EXPECT_EQ(c.radars[1].frame_id, "radar_rear");
+}
+
+TEST(RunConfig, PressureTopicIsReadAndEchoed) {
+  const RunConfig c = loadRunConfigFromString("input:\n  pressure_topic: /baro\n", "run.yaml");
+  EXPECT_EQ(c.input.pressure_topic, "/baro");
+  ResolvedRun resolved;
+  resolved.input = c.input;
+  EXPECT_CONTAINS(effectiveConfigJson(c, resolved), "\"pressure_topic\": \"/baro\"");
+  EXPECT_CONTAINS(errorOf("input:\n  pressure_topic: [a, b]\n"), "key 'input.pressure_topic'");
 }
 
 // A misspelt estimator name in the file is a mistyped value like any other: it should fail at load

@@ -58,6 +58,7 @@ RunConfig parse(YamlSection root) {
     YamlSection in = root.section("input");
     in.read("imu_topic", c.input.imu_topic);
     in.read("ground_truth_topic", c.input.ground_truth_topic);
+    in.read("pressure_topic", c.input.pressure_topic);
     in.read("reorder_window_s", c.input.reorder_window_s);
     if (!(c.input.reorder_window_s >= 0.0)) in.fail("reorder_window_s", "must be >= 0");
     in.finish();
@@ -216,15 +217,15 @@ std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& reso
   JsonEchoVisitor map;
   visitOptions(map, c.map);
   return fmt::format(
-      "{{\"source\": {}, \"input\": {{\"imu_topic\": {}, \"ground_truth_topic\": {}, \"reorder_window_s\": "
-      "{}}}, "
+      "{{\"source\": {}, \"input\": {{\"imu_topic\": {}, \"ground_truth_topic\": {}, \"pressure_topic\": {}, "
+      "\"reorder_window_s\": {}}}, "
       "\"body_frame\": {}, \"imu\": {{\"T_bi\": {}}}, \"radars\": [{}], \"estimator\": {}, \"estimators\": "
       "{}, "
       "\"map\": {}}}",
       jsonEscape(config.source), jsonEscape(resolved.input.imu_topic),
-      jsonEscape(resolved.input.ground_truth_topic), jsonNumber(config.input.reorder_window_s),
-      jsonEscape(config.body_frame), poseJson(resolved.rig.T_bi), radars, jsonEscape(config.estimator),
-      est.str(), map.str());
+      jsonEscape(resolved.input.ground_truth_topic), jsonEscape(resolved.input.pressure_topic),
+      jsonNumber(config.input.reorder_window_s), jsonEscape(config.body_frame), poseJson(resolved.rig.T_bi),
+      radars, jsonEscape(config.estimator), est.str(), map.str());
 }
 
 }  // namespace mrio

@@ -181,6 +181,9 @@ RunResult runBag(const RunRequest& req) {
         t = scan->t;
         estimator->addRadarScan(*scan);
         ++result.scans;
+      } else if (auto* pressure = std::get_if<PressureSample>(&msg)) {
+        t = pressure->t;
+        estimator->addPressure(*pressure);
       }
       t_est += since(t0);
       if (!any) t_first = t;

@@ -30,4 +30,11 @@ struct RadarScan {
   std::vector<RadarPoint> points;
 };
 
+/// One barometer reading (static air pressure, as sensor_msgs/FluidPressure carries it).
+struct PressureSample {
+  Timestamp t = 0;
+  double pressure_pa = 0.0;   ///< absolute pressure [Pa], finite and > 0
+  double variance_pa2 = 0.0;  ///< its variance [Pa^2]; 0: unknown (the message's convention)
+};
+
 }  // namespace mrio

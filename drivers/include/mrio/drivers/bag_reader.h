@@ -28,6 +28,7 @@ struct BagInputConfig {
   std::string imu_topic;                 ///< empty: the bag's only sensor_msgs/Imu topic
   std::vector<RadarTopicConfig> radars;  ///< empty: every PointCloud2 topic with a Doppler field
   std::string ground_truth_topic;        ///< empty: none; "auto": the only PoseStamped/Odometry topic
+  std::string pressure_topic;            ///< sensor_msgs/FluidPressure (barometer); empty: none
   double reorder_window_s = 0.5;         ///< header-vs-record time disorder the reader absorbs
 };
 
@@ -67,7 +68,7 @@ BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config
 struct GroundTruthPose {
   StampedPose pose;
 };
-using BagMessage = std::variant<ImuSample, RadarScan, GroundTruthPose>;
+using BagMessage = std::variant<ImuSample, RadarScan, GroundTruthPose, PressureSample>;
 
 class BagReader {
  public:

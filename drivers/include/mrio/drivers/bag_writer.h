@@ -32,6 +32,8 @@ class BagWriter {
   void writeCloud(const std::string& topic, const std::string& frame_id, Timestamp stamp,
                   const std::vector<RadarPoint>& points, const CloudLayout& layout = {},
                   std::uint32_t seq = 0);
+  /// sensor_msgs/FluidPressure (barometer): the sample's pressure and variance, written as given.
+  void writePressure(const std::string& topic, const std::string& frame_id, const PressureSample& pressure);
   /// std_msgs/Header (trigger topics).
   void writeHeader(const std::string& topic, const std::string& frame_id, Timestamp stamp, std::uint32_t seq);
   /// geometry_msgs/PoseStamped.

@@ -1,6 +1,7 @@
 #pragma once
-// The one estimator interface. Every estimator takes IMU samples and radar scans in
-// measurement-time order and yields timestamped states; callers never know which runs.
+// The one estimator interface. Every estimator takes IMU samples and radar scans (and, if the
+// input has them, barometer readings) in measurement-time order and yields timestamped states;
+// callers never know which runs.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <memory>
@@ -45,6 +46,9 @@ class Estimator {
   virtual void addImu(const ImuSample& imu) = 0;
   /// Scans of one time slot may arrive one radar at a time; the estimator groups them.
   virtual void addRadarScan(const RadarScan& scan) = 0;
+  /// A barometer reading, in time order with the IMU samples and radar scans. Optional input:
+  /// the default ignores it (estimators that fuse no barometer need not know it exists).
+  virtual void addPressure(const PressureSample& pressure) { (void)pressure; }
   /// End of input: flush buffered slots and windows.
   virtual void finish() = 0;
   /// Outputs produced since the last call, in time order.

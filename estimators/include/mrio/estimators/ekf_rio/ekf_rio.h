@@ -6,7 +6,9 @@
 //   (translation, rotation) calibrated online; a stochastic clone of the navigation state at the
 //   radar scan time, updated with the 3D radar ego velocity (RANSAC + least squares) behind a
 //   chi-square gate, then marginalised; initialised on a static IMU period (roll and pitch from
-//   gravity, gyro bias from the mean).
+//   gravity, gyro bias from the mean). A barometric altimeter (the published default
+//   altimeter_update): pressure as a negative relative height, h_neg = b_alt - p_z, with a
+//   barometer-offset state b_alt started at the mean reading of the initial period, no gate.
 //   Kim et al. 2025 (EKF-RIO-TC): an IMU-radar time-offset state per radar with its Jacobian,
 //   frozen (no process noise, no update) while the IMU says static.
 // Every default is the published one; config/ekf_rio_published.yaml lists each with its source.
@@ -14,6 +16,7 @@
 // the data (up to init_duration_s), not a fixed first init_duration_s of the recording.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstddef>
 #include <deque>
 #include <optional>
 #include <string>
@@ -39,6 +42,10 @@ struct EkfRioOptions {
   bool estimate_extrinsics = true;        ///< online extrinsic calibration (EKF-RIO)
   bool estimate_time_offset = true;       ///< online temporal calibration (EKF-RIO-TC use_temp_calib)
 
+  // Barometric altimeter (input PressureSample; ekf_rio's topic_baro_altimeter)
+  bool altimeter_update = true;  ///< fuse the barometer (h_neg = b_alt - p_z), ungated
+  double sigma_altimeter = 5.0;  ///< [m] sigma of h_neg (the reading's own variance is not used)
+
   // Initialisation
   std::string init_mode = "standstill";  ///< "standstill" (detected) or "fixed" (first init_duration_s)
   double init_duration_s = 10.0;         ///< T_init
@@ -47,6 +54,9 @@ struct EkfRioOptions {
   Eigen::Vector3d b_0_a = Eigen::Vector3d::Zero();      ///< [m/s^2] initial accelerometer bias
   Eigen::Vector3d b_0_w_deg = Eigen::Vector3d::Zero();  ///< [deg/s] initial gyro bias (offset)
   double t_d_0 = 0.0;                                   ///< [s] initial time offset (all radars)
+  /// [m] added to the barometer offset the initial readings set (their mean negative height over
+  /// the initial period; without one, the first reading after it). Published: read, never applied.
+  double b_0_alt = 0.0;
 
   // Initial uncertainty (1 sigma)
   double sigma_p = 0.0;
@@ -58,6 +68,7 @@ struct EkfRioOptions {
   Eigen::Vector3d sigma_l_b_r = Eigen::Vector3d::Constant(0.01);
   Eigen::Vector3d sigma_eul_b_r_deg = Eigen::Vector3d::Constant(0.5);
   double sigma_t_d = 0.05;
+  double sigma_b_alt = 1.0;  ///< [m] barometer offset
 
   // Noise PSDs (the published filters apply bias and time-offset noise as psd^2 / dt per step)
   double noise_psd_a = 0.03;
@@ -65,6 +76,7 @@ struct EkfRioOptions {
   double noise_psd_b_a = 0.00001;
   double noise_psd_b_w_deg = 0.00001;
   double noise_psd_t_d = 0.000005;
+  double noise_psd_b_alt = 0.0001;  ///< [m] barometer offset random walk (psd^2 / dt per IMU sample)
 
   // Time offset frozen while static: EKF-RIO-TC's per-sample test (propagate(): |a_hat - g| < 0.15,
   // |w_hat| < 0.015), or the standstill detector (robust to IMU noise the per-sample test is not).
@@ -82,6 +94,9 @@ class EkfRio : public EstimatorBase {
   std::string name() const override { return "ekf-rio"; }
   void addImu(const ImuSample& imu) override;
   void addRadarScan(const RadarScan& scan) override;
+  /// Applied once the filter time reaches the reading's stamp (the published filter's rule);
+  /// readings before initialisation set the barometer offset.
+  void addPressure(const PressureSample& pressure) override;
   void finish() override;
 
   bool initialized() const { return initialized_; }
@@ -89,9 +104,13 @@ class EkfRio : public EstimatorBase {
   /// Current estimates of radar i's extrinsic and time offset [s].
   Pose3 radarExtrinsic(int i) const { return radars_.at(static_cast<std::size_t>(i)).T_br; }
   double radarTimeOffset(int i) const { return radars_.at(static_cast<std::size_t>(i)).t_d; }
+  /// Barometer offset b_alt [m]: its negative height at the odometry origin.
+  double baroOffset() const { return b_alt_; }
   const Eigen::MatrixXd& covariance() const { return P_; }
-  /// Error-state indices (base state; clones follow while a radar update is pending).
-  static constexpr int kP = 0, kV = 3, kTheta = 6, kBa = 9, kBg = 12, kNav = 15, kPerRadar = 7, kClone = 12;
+  /// Error-state indices (base state: navigation, b_alt, then each radar's; clones follow while
+  /// a radar update is pending).
+  static constexpr int kP = 0, kV = 3, kTheta = 6, kBa = 9, kBg = 12, kBalt = 15, kNav = 16, kPerRadar = 7,
+                       kClone = 12;
   int radarIndex(int i) const { return kNav + kPerRadar * i; }
 
  private:
@@ -123,7 +142,13 @@ class EkfRio : public EstimatorBase {
   void processScan(PendingScan& s);
   void removeClone(int index);
   void correct(const Eigen::VectorXd& dx);
-  bool update(const Eigen::Vector3d& r, const Eigen::MatrixXd& H, const Eigen::Matrix3d& R, bool gate);
+  /// EKF update with a Dim-dimensional residual; gated at gate_chi2 when > 0. False when gated.
+  template <int Dim>
+  bool update(const Eigen::Matrix<double, Dim, 1>& r, const Eigen::MatrixXd& H,
+              const Eigen::Matrix<double, Dim, Dim>& R, double gate_chi2);
+  void setBaroReference(Timestamp t_init);
+  void applyPressure();  ///< the pending readings the filter time has reached
+  void updateBaro(const PressureSample& p);
 
   EkfRioOptions options_;
   Rig rig_;
@@ -149,12 +174,19 @@ class EkfRio : public EstimatorBase {
   Eigen::Vector3d p_w_ = Eigen::Vector3d::Zero(), v_w_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d b_a_ = Eigen::Vector3d::Zero(), b_g_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d g_w_ = Eigen::Vector3d::Zero();
+  double b_alt_ = 0.0;
   bool is_static_ = false;
   Eigen::MatrixXd P_;
   int base_dim_ = kNav;
   double gate_chi2_ = 0.0;  ///< 0: no gate
 
   std::vector<PendingScan> pending_;  ///< scans awaiting their clone or update, by clone time
+
+  // Barometer.
+  std::deque<PressureSample> baro_init_;     ///< readings before initialisation (the recent ones)
+  std::deque<PressureSample> baro_pending_;  ///< readings stamped after the filter time
+  bool baro_referenced_ = false;             ///< b_alt set from the readings
+  static constexpr std::size_t kMaxPendingPressure = 512;
 };
 
 }  // namespace mrio

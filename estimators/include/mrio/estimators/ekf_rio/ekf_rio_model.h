@@ -1,6 +1,6 @@
 #pragma once
-// The EKF-RIO radar measurement and radar front end, free of filter bookkeeping so that tests can
-// check them on their own.
+// The EKF-RIO radar and barometer measurements and the radar front end, free of filter
+// bookkeeping so that tests can check them on their own.
 //
 // Measurement (Doer & Trommer 2020, eq. of the radar ego velocity; Kim et al. 2025 for the time
 // offset): the radar's own velocity in its frame, seen at the clone of the navigation state taken
@@ -55,6 +55,23 @@ struct RioRadarJacobian {
   Eigen::Vector3d d_td = Eigen::Vector3d::Zero();     ///< IMU-radar time offset
 };
 RioRadarJacobian radarVelocityJacobian(const RioCloneState& x, const Pose3& T_br, const RioRadarInputs& in);
+
+/// Barometric altimeter (ekf_rio BaroAltimeter): air pressure [Pa] to the *negative* height [m]
+/// above the standard-atmosphere level P_0 = 101320 Pa, h_neg = R T_0 / (g_0 M) ln(p / P_0)
+/// (positive down, as the published filter's NED z). Not finite for p <= 0.
+double baroNegativeHeight(double pressure_pa);
+
+/// Predicted barometer measurement: the negative height h_neg = b_alt - p_w.z. The world z is up
+/// (conventions.h); the published NED filter writes the same model as p_z + b_alt, its b_alt
+/// being the barometer's negative height at the odometry origin.
+double predictBaroNegativeHeight(const Eigen::Vector3d& p_w, double b_alt);
+
+/// Jacobians of predictBaroNegativeHeight with respect to the error states (additive).
+struct RioBaroJacobian {
+  Eigen::RowVector3d d_p = Eigen::RowVector3d::Zero();  ///< position
+  double d_b_alt = 0.0;                                 ///< barometer offset
+};
+RioBaroJacobian baroJacobian(const Eigen::Vector3d& p_w, double b_alt);
 
 /// The radar ego-velocity front end of EKF-RIO (radar_ego_velocity_estimator): point gates, the
 /// zero-velocity test, then RANSAC + least squares, per radar scan, in the radar frame.
