@@ -643,6 +643,15 @@ void EkfRio::finish() {
       stats_.count("ekf_rio/dropped_at_end");
     }
   }
+  if (options_.estimate_time_offset && initialized_) {
+    for (std::size_t i = 0; i < radars_.size(); ++i) {
+      std::ostringstream note;
+      note << "time offset of radar " << rig_.radars[i].name << ": " << radars_[i].t_d * 1e3 << " ms (sigma "
+           << std::sqrt(P_(radarIndex(static_cast<int>(i)) + 6, radarIndex(static_cast<int>(i)) + 6)) * 1e3
+           << " ms)";
+      notes_.push_back(note.str());
+    }
+  }
 }
 
 NavState EkfRio::currentState() const {

@@ -65,6 +65,7 @@ RioBaroJacobian baroJacobian(const Eigen::Vector3d& p_w, double b_alt) {
 std::string EkfRioRadarOptions::validate() const {
   if (!(min_dist >= 0.0 && max_dist > min_dist)) return "radar: need 0 <= min_dist < max_dist";
   if (!(azimuth_thresh_deg > 0.0 && elevation_thresh_deg > 0.0)) return "radar: angle thresholds must be > 0";
+  if (!(filter_min_z < filter_max_z)) return "radar: need filter_min_z < filter_max_z";
   if (!(doppler_correction_factor > 0.0)) return "radar.doppler_correction_factor must be > 0";
   if (!(thresh_zero_velocity >= 0.0)) return "radar.thresh_zero_velocity must be >= 0";
   if (!(allowed_outlier_percentage >= 0.0 && allowed_outlier_percentage < 1.0))
@@ -85,6 +86,8 @@ void visitOptions(OptionsVisitor& v, EkfRioRadarOptions& o) {
   v.field("min_db", o.min_db);
   v.field("azimuth_thresh_deg", o.azimuth_thresh_deg);
   v.field("elevation_thresh_deg", o.elevation_thresh_deg);
+  v.field("filter_min_z", o.filter_min_z);
+  v.field("filter_max_z", o.filter_max_z);
   v.field("doppler_correction_factor", o.doppler_correction_factor);
   v.field("thresh_zero_velocity", o.thresh_zero_velocity);
   v.field("allowed_outlier_percentage", o.allowed_outlier_percentage);
@@ -170,7 +173,8 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
     const double az = std::atan2(p.p_r.y(), p.p_r.x());
     const double el = std::atan2(p.p_r.z(), std::hypot(p.p_r.x(), p.p_r.y()));
     if (r > options_.min_dist && r < options_.max_dist && p.intensity > options_.min_db &&
-        std::abs(az) < az_max && std::abs(el) < el_max) {
+        std::abs(az) < az_max && std::abs(el) < el_max && p.p_r.z() > options_.filter_min_z &&
+        p.p_r.z() < options_.filter_max_z) {
       RadarPoint q = p;
       q.doppler *= options_.doppler_correction_factor;
       gated_.points.push_back(q);
@@ -206,14 +210,16 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
                      : RioRadarVelocity::Status::kFailed;
     return out;
   }
-  // Per-axis sigma of the least-squares solution plus the published offsets, then the plausibility
-  // limits (radar_ego_velocity_estimator::solve3DFull).
-  const Eigen::Vector3d sigma = res.cov.diagonal().cwiseMax(0.0).cwiseSqrt() + options_.sigma_offset;
-  if (!sigma.allFinite() || (sigma.array() >= options_.max_sigma.array()).any()) {
+  // Per-axis sigma of the least-squares solution against the plausibility limits, then the
+  // published offsets added to the variances (reve solve3DLsq).
+  const Eigen::Vector3d var = res.cov.diagonal();
+  if (!var.allFinite() || (var.array() < 0.0).any() ||
+      (var.cwiseSqrt().array() >= options_.max_sigma.array()).any()) {
     out.status = RioRadarVelocity::Status::kFailed;
     if (stats) stats->count("ekf_rio/radar_sigma_too_large");
     return out;
   }
+  const Eigen::Vector3d sigma = (var + options_.sigma_offset.cwiseAbs2()).cwiseSqrt();
   out.status = RioRadarVelocity::Status::kOk;
   out.v_r = res.v_b;  // the solver's "body" is this radar's own frame
   out.sigma = sigma;

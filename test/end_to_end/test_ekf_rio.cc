@@ -71,17 +71,18 @@ TEST(EkfRioSharedBag, ClosesTheLoopWithinTheMeasuredBand) {
   std::cout << "ekf-rio closed loop: path " << e.path_length << " m, end error 2D " << e.error_2d << " m, 3D "
             << e.error_3d << " m, yaw " << e.yaw_error_deg << " deg\n";
   EXPECT_NEAR(e.path_length, 23.8, 1.0);
-  // Measured 0.047 m (0.044-0.062 m over RANSAC seeds 1-12); the published EKF-RIO ends 0.142 m
-  // off. 0.12 m leaves room for seeds and floating point while a frame, sign or clone-timing
-  // error ends metres off.
+  // Measured 0.062 m (0.038-0.076 m over RANSAC seeds 1-12) with the published defaults of rio
+  // 9d57b3c; the published EKF-RIO ends 0.142 m off, mostly because its ROS node pairs each scan
+  // with the next trigger on this bag (see README). 0.12 m leaves room for seeds and floating
+  // point while a frame, sign or clone-timing error ends metres off.
   EXPECT_LT(e.error_2d, 0.12);
   // The vertical drift is the radar's own vertical velocity (dead-reckoning ends 1.32 m, mrio-ekf
-  // 1.35 m off in 3D; ekf-rio 1.08 m without the barometer). With the barometer at the published
-  // sigma (5 m) and offset noise, measured 0.754 m (0.750-0.815 m over seeds 1-12): 0.95 m is
-  // above that spread and below the 1.08 m a dropped barometer gives (a sign-flipped one
-  // diverges). The published EKF-RIO ends 0.187 m off: see README for what is not closed.
-  EXPECT_LT(e.error_3d, 0.95);
-  // Measured -3.1 deg; -1.6 deg with the published TI launch file's gyro bias offset
+  // 1.35 m off in 3D; ekf-rio 1.36 m without the barometer). With the barometer at the published
+  // sigma (5 m), offset sigma (0.1 m) and offset noise (1e-6), measured 0.977 m (0.927-0.987 m
+  // over seeds 1-12): 1.15 m is above that spread and below the 1.36 m a dropped barometer gives.
+  // The published EKF-RIO ends 0.187 m off: see README for what is not closed.
+  EXPECT_LT(e.error_3d, 1.15);
+  // Measured -3.0 deg; -1.6 deg with the published TI launch file's gyro bias offset
   // (b_0_w_z_deg -0.05), against the published 1.7 deg.
   EXPECT_LT(std::abs(e.yaw_error_deg), 4.0);
   // Every barometer reading after the initial period is an update (51 Hz from ~11 s to ~40 s).

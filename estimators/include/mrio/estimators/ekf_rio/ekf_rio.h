@@ -9,9 +9,11 @@
 //   gravity, gyro bias from the mean). A barometric altimeter (the published default
 //   altimeter_update): pressure as a negative relative height, h_neg = b_alt - p_z, with a
 //   barometer-offset state b_alt started at the mean reading of the initial period, no gate.
-//   Kim et al. 2025 (EKF-RIO-TC): an IMU-radar time-offset state per radar with its Jacobian,
-//   frozen (no process noise, no update) while the IMU says static.
-// Every default is the published one; config/ekf_rio_published.yaml lists each with its source.
+//   Kim et al. 2025 (EKF-RIO-TC), optional (estimate_time_offset, off by default as in Doer &
+//   Trommer's filter): an IMU-radar time-offset state per radar with its Jacobian, frozen (no
+//   process noise, no update) while the IMU says static.
+// Every default is the published one (rio commit 9d57b3c, the version its TI demo launch file
+// runs); config/ekf_rio_published.yaml lists each with its source.
 // One exception, documented: by default the initial static period is the standstill detected in
 // the data (up to init_duration_s), not a fixed first init_duration_s of the recording.
 #include <Eigen/Core>
@@ -40,7 +42,9 @@ struct EkfRioOptions {
   bool use_w = true;                      ///< lever arm omega x l_br in the measurement
   double radar_frame_ms = 18.5;           ///< radar frame length: the clone is at stamp + half of it
   bool estimate_extrinsics = true;        ///< online extrinsic calibration (EKF-RIO)
-  bool estimate_time_offset = true;       ///< online temporal calibration (EKF-RIO-TC use_temp_calib)
+  /// Online temporal calibration: the Kim et al. extension (EKF-RIO-TC use_temp_calib), off in
+  /// the Doer & Trommer filter the comparison reproduces.
+  bool estimate_time_offset = false;
 
   // Barometric altimeter (input PressureSample; ekf_rio's topic_baro_altimeter)
   bool altimeter_update = true;  ///< fuse the barometer (h_neg = b_alt - p_z), ungated
@@ -66,9 +70,9 @@ struct EkfRioOptions {
   double sigma_b_a = 0.02;
   double sigma_b_w_deg = 0.000003;
   Eigen::Vector3d sigma_l_b_r = Eigen::Vector3d::Constant(0.01);
-  Eigen::Vector3d sigma_eul_b_r_deg = Eigen::Vector3d::Constant(0.5);
+  Eigen::Vector3d sigma_eul_b_r_deg = Eigen::Vector3d::Constant(0.25);
   double sigma_t_d = 0.05;
-  double sigma_b_alt = 1.0;  ///< [m] barometer offset
+  double sigma_b_alt = 0.1;  ///< [m] barometer offset
 
   // Noise PSDs (the published filters apply bias and time-offset noise as psd^2 / dt per step)
   double noise_psd_a = 0.03;
@@ -76,7 +80,7 @@ struct EkfRioOptions {
   double noise_psd_b_a = 0.00001;
   double noise_psd_b_w_deg = 0.00001;
   double noise_psd_t_d = 0.000005;
-  double noise_psd_b_alt = 0.0001;  ///< [m] barometer offset random walk (psd^2 / dt per IMU sample)
+  double noise_psd_b_alt = 0.000001;  ///< [m] barometer offset random walk (psd^2 / dt per IMU sample)
 
   // Time offset frozen while static: EKF-RIO-TC's per-sample test (propagate(): |a_hat - g| < 0.15,
   // |w_hat| < 0.015), or the standstill detector (robust to IMU noise the per-sample test is not).

@@ -73,8 +73,10 @@ struct RioBaroJacobian {
 };
 RioBaroJacobian baroJacobian(const Eigen::Vector3d& p_w, double b_alt);
 
-/// The radar ego-velocity front end of EKF-RIO (radar_ego_velocity_estimator): point gates, the
-/// zero-velocity test, then RANSAC + least squares, per radar scan, in the radar frame.
+/// The radar ego-velocity front end of EKF-RIO (reve radar_ego_velocity_estimator, the version
+/// rio's ekf_rio uses since commit 9d57b3c): point gates, the zero-velocity test, then RANSAC +
+/// least squares, per radar scan, in the radar frame. Not reproduced: its ODR refinement
+/// (use_odr), which only runs above min_speed_odr = 4 m/s with more than 10 inliers.
 /// Published axes are the TI sensor's native x right / y boresight / z up; here the radar frame
 /// is MRIO's x boresight / y left / z up (conventions.h), so per-axis values are remapped
 /// (native x -> our y, native y -> our x) and angles are measured from our x boresight.
@@ -84,17 +86,20 @@ struct EkfRioRadarOptions {
   double min_db = 3.0;                     ///< [dB] min_db (points need intensity > min_db)
   double azimuth_thresh_deg = 60.0;        ///< azimuth_thresh_deg (off boresight)
   double elevation_thresh_deg = 60.0;      ///< elevation_thresh_deg
+  double filter_min_z = -3.0;              ///< [m] filter_min_z: radar-frame z must exceed it
+  double filter_max_z = 3.0;               ///< [m] filter_max_z: and be below this
   double doppler_correction_factor = 1.0;  ///< radar_velocity_correction_factor
-  double thresh_zero_velocity = 0.05;      ///< [m/s] thresh_median_zero_velocity
+  double thresh_zero_velocity = 0.05;      ///< [m/s] thresh_zero_velocity
   double allowed_outlier_percentage = 0.25;
   Eigen::Vector3d sigma_zero_velocity = Eigen::Vector3d::Constant(0.025);  ///< [m/s] sigma_zero_velocity_*
-  /// [m/s] sigma_offset_radar_{y,x,z}: added to each axis' standard deviation (not its variance)
+  /// [m/s] sigma_offset_radar_{y,x,z}: its square is added to each axis' variance
   Eigen::Vector3d sigma_offset = Eigen::Vector3d(0.025, 0.05, 0.05);
-  Eigen::Vector3d max_sigma = Eigen::Vector3d(0.15, 0.2, 0.2);  ///< [m/s] max_sigma_{y,x,z}: above: rejected
+  /// [m/s] max_sigma_{y,x,z}: a least-squares sigma (before the offset) not below it: rejected
+  Eigen::Vector3d max_sigma = Eigen::Vector3d(0.2, 0.2, 0.2);
   double max_r_cond = 1.0e3;  ///< max_r_cond: eigenvalue ratio of H^T H (the estimator hard-codes 1e3)
   bool use_ransac = true;
-  double outlier_prob = 0.5;
-  double success_prob = 0.999;
+  double outlier_prob = 0.4;
+  double success_prob = 0.9999;
   double inlier_thresh = 0.15;  ///< [m/s]
   int ransac_seed = 42;         ///< the published code seeds from std::random_device; fixed here
   std::string validate() const;
