@@ -1,5 +1,6 @@
 #include "mrio/estimators/mrio_ekf/mrio_ekf.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -45,6 +46,9 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.field("slot_window_s", o.slot_window_s);
   v.choice("heading_source", o.heading_source, {"gyro", "ahrs"});
   v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
+  v.field("standstill_rate_settle_s", o.standstill_rate_settle_s);
+  v.field("standstill_rate_lookahead_s", o.standstill_rate_lookahead_s);
+  v.field("silent_radar_min_radars", o.silent_radar_min_radars);
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
   v.field("output_imu_rate", o.output_imu_rate);
@@ -57,6 +61,9 @@ std::string MrioEkfOptions::validate() const {
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
   if (!(dynamic_init_gyro_bias_sigma > 0.0)) return "dynamic_init_gyro_bias_sigma must be > 0";
+  if (!(standstill_rate_settle_s >= 0.0 && standstill_rate_lookahead_s >= 0.0))
+    return "standstill_rate_settle_s and standstill_rate_lookahead_s must be >= 0";
+  if (silent_radar_min_radars < 0) return "silent_radar_min_radars must be >= 0";
   if (!(max_imu_gap_s > 0.0)) return "max_imu_gap_s must be > 0";
   return "";
 }
@@ -142,6 +149,35 @@ void MrioEkf::finish() {
   if (!slots_.empty()) processSlot();
 }
 
+std::optional<double> MrioEkf::silentRadarSigma(const std::vector<SlotScan>& scans,
+                                                const EgoVelocityResult& ego) const {
+  if (options_.silent_radar_min_radars <= 0 || ego.n_points >= options_.ego_velocity.min_points)
+    return std::nullopt;
+  std::vector<int> radars;
+  double lever_speed = 0.0;
+  for (const SlotScan& s : scans) {
+    const int id = s.scan->radar_id;
+    if (std::find(radars.begin(), radars.end(), id) == radars.end()) radars.push_back(id);
+    lever_speed =
+        std::max(lever_speed, s.omega_b.cross(rig_.radars[static_cast<std::size_t>(id)].T_br.p).norm());
+  }
+  if (static_cast<int>(radars.size()) < options_.silent_radar_min_radars) return std::nullopt;
+  return options_.ego_velocity.zero_doppler_abs + lever_speed;
+}
+
+bool MrioEkf::applyPendingRates(Timestamp t) {
+  bool all_taken = true;
+  while (!pending_rate_.empty() &&
+         toSeconds(t - pending_rate_.front().t) >= options_.standstill_rate_lookahead_s - 1e-6) {
+    const PendingRate& p = pending_rate_.front();
+    const bool taken = stage1_.updateGatedZeroRate(p.gyro_sum / p.count, p.count);
+    stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
+    all_taken = all_taken && taken;
+    pending_rate_.pop_front();
+  }
+  return all_taken;
+}
+
 void MrioEkf::processSlot() {
   ScopedTimer slot_timer(stats_, "radar_slot");
   const Timestamp t_slot = slots_.firstTime();
@@ -193,13 +229,18 @@ void MrioEkf::processSlot() {
       gyro_count_ > 0 && (gyro_sum_ / gyro_count_ - stage1_.gyroBias()).norm() > options_.standstill.max_rate;
   BiasAwareEkf::StandstillUpdate standstill;
   if (standstill_.isStatic(t_filter_) && !slot_turning) {
-    const Eigen::Vector3d mean_gyro =
-        gyro_count_ > 0 ? Eigen::Vector3d(gyro_sum_ / gyro_count_) : Eigen::Vector3d::Zero();
-    standstill = stage1_.updateStandstill(mean_gyro, gyro_count_);
+    standstill.velocity = stage1_.updateGatedZeroVelocity();
     if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
-    if (gyro_count_ > 0 && !standstill.rate) stats_.count("standstill/zero_rate_gated");
   }
-  const bool is_static = standstill.velocity && (standstill.rate || gyro_count_ == 0);
+  if (standstill.velocity) {
+    if (gyro_count_ > 0 && standstill_.staticDuration(t_filter_) >= options_.standstill_rate_settle_s)
+      pending_rate_.push_back({t_slot, gyro_sum_, gyro_count_});
+    standstill.rate = applyPendingRates(t_filter_);
+  } else {
+    stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(pending_rate_.size()));
+    pending_rate_.clear();
+  }
+  const bool is_static = standstill.velocity && standstill.rate;
   if (standstill.velocity) {
     stats_.count("standstill/updates");
     if (mode_3d_) {
@@ -207,15 +248,26 @@ void MrioEkf::processSlot() {
     } else {
       stage2_2d_.updateZeroVelocity();
     }
+  } else if (const std::optional<double> sigma = silentRadarSigma(scans, ego)) {
+    stage1_.updateZeroVelocity(*sigma);
+    if (mode_3d_) {
+      stage2_3d_.updateBodyVelocity(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity() * *sigma * *sigma,
+                                    stage2_3d_.v_b());
+    } else {
+      stage2_2d_.updateSpeed(0.0, *sigma * *sigma);
+    }
+    stats_.count("radar/silent_slot_updates");
   } else if (ego.ok()) {
-    if (ego.status == EgoVelocityResult::Status::kStatic) {
+    const bool zero_bin = ego.status == EgoVelocityResult::Status::kStatic;
+    if (zero_bin) {
       // Every point in the zero-Doppler bin: v = 0 to within the bin, even while the IMU is
       // still shaking (a robot braking, a rig being set down). No gyro calibration here.
       const double s = 0.5 * options_.ego_velocity.zero_doppler_abs;
       ego.cov = Eigen::Matrix3d::Identity() * s * s;
       stats_.count("radar/zero_velocity_updates");
-    }
-    if (stage1_.updateBodyVelocity(ego.v_b, ego.cov, stage1_.v_b())) {
+      stage1_.updateZeroVelocity(s);
+      stats_.count("stage1/velocity_updates");
+    } else if (stage1_.updateBodyVelocity(ego.v_b, ego.cov, stage1_.v_b())) {
       stats_.count("stage1/velocity_updates");
     } else {
       stats_.count("stage1/velocity_gated");

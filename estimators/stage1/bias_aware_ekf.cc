@@ -144,15 +144,25 @@ double BiasAwareEkf::nis(const Vec3& innovation, const Eigen::Matrix<double, 3, 
   return innovation.dot((H * P_ * H.transpose() + R).ldlt().solve(innovation));
 }
 
-void BiasAwareEkf::updateZeroVelocity() {
+// v = 0 is stated on the world velocity: the body-frame form R^T v_w = 0 would carry the attitude
+// Jacobian [R^T v_w]x of the current (wrong, nonzero) velocity and turn a braking robot's
+// velocity innovation into a spurious attitude (yaw on slopes) correction.
+Eigen::Matrix<double, 3, 12> BiasAwareEkf::zeroVelocityJacobian() {
+  Eigen::Matrix<double, 3, 12> H = Eigen::Matrix<double, 3, 12>::Zero();
+  H.block<3, 3>(0, kVel).setIdentity();
+  return H;
+}
+
+void BiasAwareEkf::updateZeroVelocity() { updateZeroVelocity(options_.zero_velocity_sigma); }
+
+void BiasAwareEkf::updateZeroVelocity(double sigma) {
   if (!initialized_) return;
-  const double s2 = options_.zero_velocity_sigma * options_.zero_velocity_sigma;
-  update<3>(-v_b(), bodyVelocityJacobian(), Mat3::Identity() * s2);
+  update<3>(-v_w_, zeroVelocityJacobian(), Mat3::Identity() * sigma * sigma);
 }
 
 double BiasAwareEkf::zeroVelocityNis() const {
   const double s2 = options_.zero_velocity_sigma * options_.zero_velocity_sigma;
-  return nis(-v_b(), bodyVelocityJacobian(), Mat3::Identity() * s2);
+  return nis(-v_w_, zeroVelocityJacobian(), Mat3::Identity() * s2);
 }
 
 Eigen::Matrix<double, 3, 12> BiasAwareEkf::zeroRateJacobian() const {
@@ -167,24 +177,34 @@ double BiasAwareEkf::zeroRateNis(const Vec3& mean_gyro_b, int n_samples) const {
   return nis(mean_gyro_b - b_g_, zeroRateJacobian(), Mat3::Identity() * s2);
 }
 
+bool BiasAwareEkf::passStandstillGate(double chi2, int* gated_in_row, int max_in_row) const {
+  const double gate = options_.standstill_gate_chi2;
+  if (gate > 0.0 && chi2 > gate && ++*gated_in_row <= max_in_row) return false;
+  *gated_in_row = 0;
+  return true;
+}
+
+bool BiasAwareEkf::updateGatedZeroVelocity() {
+  if (!initialized_ || !passStandstillGate(zeroVelocityNis(), &zero_velocity_gated_in_row_,
+                                           options_.zero_velocity_max_gated_in_row))
+    return false;
+  updateZeroVelocity();
+  return true;
+}
+
+bool BiasAwareEkf::updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples) {
+  if (!initialized_ || n_samples <= 0 ||
+      !passStandstillGate(zeroRateNis(mean_gyro_b, n_samples), &zero_rate_gated_in_row_,
+                          options_.zero_rate_max_gated_in_row))
+    return false;
+  updateZeroRate(mean_gyro_b, n_samples);
+  return true;
+}
+
 BiasAwareEkf::StandstillUpdate BiasAwareEkf::updateStandstill(const Vec3& mean_gyro_b, int n_samples) {
   StandstillUpdate r;
-  if (!initialized_) return r;
-  const double gate = options_.standstill_gate_chi2;
-  const auto pass = [&](double chi2, int* in_row, int max_in_row) {
-    if (gate > 0.0 && chi2 > gate && ++*in_row <= max_in_row) return false;
-    *in_row = 0;
-    return true;
-  };
-  if (pass(zeroVelocityNis(), &zero_velocity_gated_in_row_, options_.zero_velocity_max_gated_in_row)) {
-    updateZeroVelocity();
-    r.velocity = true;
-  }
-  if (n_samples > 0 && pass(zeroRateNis(mean_gyro_b, n_samples), &zero_rate_gated_in_row_,
-                            options_.zero_rate_max_gated_in_row)) {
-    updateZeroRate(mean_gyro_b, n_samples);
-    r.rate = true;
-  }
+  r.velocity = updateGatedZeroVelocity();
+  r.rate = updateGatedZeroRate(mean_gyro_b, n_samples);
   return r;
 }
 

@@ -68,8 +68,10 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
 
   if (slots_.empty()) {
     s.first = true;
+    s.static_since = input.t;
   } else {
     Slot& prev = slots_.back();
+    s.static_since = prev.in.is_static ? prev.static_since : input.t;
     const Eigen::Map<const Vec3> ba(prev.speed_bias.data() + 3), bg(prev.speed_bias.data() + 6);
     prev.imu_to_next = std::make_unique<ImuPreintegration>(noise_, ba, bg);
     BodyImu last = prev.in.imu;
@@ -110,7 +112,20 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
   stats_.count("window/slots");
 }
 
-void SlidingWindow::unaryFactors(const Slot& s, CostList* costs, BlockList* blocks) const {
+bool SlidingWindow::calibratesGyro(std::size_t k) const {
+  const Slot& s = slots_[k];
+  if (!s.in.is_static || s.gyro_count == 0) return false;
+  if (toSeconds(s.in.t - s.static_since) < options_.front_end.standstill_rate_settle_s - 1e-6) return false;
+  for (std::size_t j = k + 1; j < slots_.size(); ++j) {
+    if (!slots_[j].in.is_static) return false;
+    if (toSeconds(slots_[j].in.t - s.in.t) >= options_.front_end.standstill_rate_lookahead_s - 1e-6)
+      return true;
+  }
+  return false;  // not known yet: a later solve (or the marginalisation) takes it
+}
+
+void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* blocks) const {
+  const Slot& s = slots_[k];
   const auto add = [&](std::unique_ptr<ceres::CostFunction> c, std::vector<int> b) {
     costs->push_back(std::move(c));
     blocks->push_back(std::move(b));
@@ -141,7 +156,7 @@ void SlidingWindow::unaryFactors(const Slot& s, CostList* costs, BlockList* bloc
   if (s.in.is_static) {
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / options_.zero_velocity_sigma),
         {kPose, kSpeedBias});
-    if (s.gyro_count > 0) {
+    if (calibratesGyro(k)) {
       Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero();
       b0.tail<3>() = s.gyro_mean;
       Eigen::Matrix<double, 6, 6> L = Eigen::Matrix<double, 6, 6>::Zero();
@@ -205,7 +220,7 @@ void SlidingWindow::solve() {
     double* own[] = {s.pose.data(), s.speed_bias.data()};
     CostList unary;
     BlockList blocks;
-    unaryFactors(s, &unary, &blocks);
+    unaryFactors(k, &unary, &blocks);
     for (std::size_t f = 0; f < unary.size(); ++f) {
       std::vector<double*> params;
       for (int b : blocks[f]) params.push_back(own[b]);
@@ -251,7 +266,7 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
                                              {n.speed_bias.data(), kSpeedBiasSize, false}};
   CostList costs;
   BlockList cost_blocks;
-  unaryFactors(s, &costs, &cost_blocks);
+  unaryFactors(0, &costs, &cost_blocks);
   if (prior_) {
     costs.push_back(prior_->makeFactor());
     cost_blocks.push_back({kPose, kSpeedBias});

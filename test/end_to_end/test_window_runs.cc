@@ -90,16 +90,18 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
        {"window/slot_time_mismatch", "window/solves_failed", "window/marginalization_failed"})
     EXPECT_EQ(summary.find(bad), std::string::npos) << bad;
   EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
-  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.040 m, 3D ATE 0.15 m, RTE 0.35 %, accel bias
-  // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.043 m, 0.12 m, 0.33 %, 0.049 m/s^2. Bounds ~2.5x the
-  // measured ones: a Doppler sign error, a dropped lever arm or a bias left out of the IMU factor
-  // each put the trajectory metres off or the bias at its 0.1-0.3 m/s^2 drift.
+  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.036 m, 3D ATE 0.17 m, RTE 0.34 %, accel bias
+  // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.030 m, 0.15 m, 0.32 %, 0.029 m/s^2 (its offset walk was
+  // raised to 4e-3 in session 3; with 2e-3 it had 0.049). Bounds ~2.5x the measured ones: a Doppler
+  // sign error, a dropped lever arm or a bias left out of the IMU factor each put the trajectory
+  // metres off or the bias at its 0.1-0.3 m/s^2 drift.
   EXPECT_LT(win.rmse_2d, 0.10);
   EXPECT_LT(win.ate_3d, 0.35);
   EXPECT_LT(win.rte_pct, 0.9);
   EXPECT_LT(bias_rms[1], 0.06);
-  // Where the window earns its keep: the accelerometer bias, half the front end's error here.
-  EXPECT_LT(bias_rms[1], 0.8 * bias_rms[0]);
+  // Where the window earns its keep: the accelerometer bias, 0.84x the front end's error here (a
+  // window that only echoed the front end would give 1x; one with a broken IMU factor, several x).
+  EXPECT_LT(bias_rms[1], 0.92 * bias_rms[0]);
 }
 
 }  // namespace

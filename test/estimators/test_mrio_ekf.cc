@@ -108,6 +108,8 @@ struct SimOptions {
   double accel_noise = 0.004;   ///< [m/s^2/sqrt(Hz)] -> 0.057 m/s^2 per sample, under accel_std_max
   double gyro_noise = 2e-4;     ///< [rad/s/sqrt(Hz)]
   double doppler_sigma = 0.02;  ///< [m/s]
+  /// [m/s] static clutter removal: points with |Doppler| below this are not reported (0: off)
+  double clutter_gate = 0.0;
   std::uint32_t seed = 5;
 };
 
@@ -173,6 +175,7 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         RadarPoint p;
         p.p_r = p_r;
         p.doppler = -(p_r / range).dot(v_r) + so.doppler_sigma * n01(rng);
+        if (std::abs(p.doppler) < so.clutter_gate) continue;
         p.intensity = 20.0;
         e.scan.points.push_back(p);
       }
@@ -194,9 +197,15 @@ struct RunResult {
   double init_time_s = -1.0;      ///< since the start of the data
 };
 
+const MrioEkfOptions& defaultMrioEkfOptions() {
+  static const MrioEkfOptions o;
+  return o;
+}
+
 RunResult runEstimator(const std::string& mode, const Motion& run, const SimOptions& so, const Rig& rig,
-                       double t_moving = 3.0) {
+                       double t_moving = 3.0, const MrioEkfOptions& options = defaultMrioEkfOptions()) {
   EstimatorSettings settings;
+  settings.mrio_ekf = options;
   settings.mrio_ekf.stage2.mode = mode;
   std::unique_ptr<Estimator> est = createEstimator("mrio-ekf", settings, rig);
   EXPECT_EQ(est->name(), "mrio-ekf");
@@ -365,6 +374,35 @@ TEST(MrioEkf, TurningOnTheSpotIsNotAStandstill) {
     EXPECT_NEAR(last.gyro_bias.z(), so.gyro_bias_i.z(), 5e-4) << mode;
     EXPECT_LT(last.p_wb.head<2>().norm(), 0.05) << mode;
   }
+}
+
+// Turning on the spot with static clutter removal: at 0.1 rad/s the radars (0.2-0.3 m lever arms)
+// move at 0.02-0.03 m/s, below the 0.0625 m/s clutter gate, so every scan comes back empty. That
+// says every radar moves slower than the gate: v_b = 0 within zero_doppler_abs + |omega x p_br|.
+// Without it the filter coasts on the IMU for 10 s with its unconverged accelerometer offset
+// (truth 0.15, -0.10, 0.08 m/s^2); measured: 0.002 m with the silent-radar update, 3.0 m without.
+TEST(MrioEkf, SilentRadarsWhileTurningOnTheSpotHoldThePosition) {
+  SpinRun run;
+  run.rate = 0.1;
+  SimOptions so;
+  so.clutter_gate = 0.0625;
+  so.doppler_sigma = 0.01;
+  const Rig rig = fourRadarRig(so.T_bi);
+  std::vector<MrioEkfOptions> options(2);
+  options[1].silent_radar_min_radars = 0;
+  double errors[2];
+  for (int k = 0; k < 2; ++k) {
+    const RunResult r = runEstimator("3d", run, so, rig, 3.0, options[static_cast<std::size_t>(k)]);
+    ASSERT_FALSE(r.outputs.empty());
+    errors[k] = r.max_error_2d;
+    std::cout << (k == 0 ? "silent-radar update" : "without") << ": max 2D error " << errors[k] << " m, "
+              << r.stats.counter("radar/silent_slot_updates") << " silent slots\n";
+    if (k == 0) {
+      EXPECT_GT(r.stats.counter("radar/silent_slot_updates"), 50);
+    }
+  }
+  EXPECT_LT(errors[0], 0.05);
+  EXPECT_GT(errors[1], 4.0 * errors[0]);
 }
 
 TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {

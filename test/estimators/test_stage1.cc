@@ -314,6 +314,26 @@ TEST(Stage1, BodyVelocityUpdateUsesTheAttitude) {
   EXPECT_NEAR(ekf.v_b().x(), 1.0, 0.01);
 }
 
+// A zero-velocity update states v_w = 0; it must not rotate the filter through the attitude Jacobian
+// of its current (wrong) velocity, as the body-frame form R^T v_w = 0 does. With a fresh P (attitude
+// uncorrelated with velocity) the attitude stays put to rounding, while the velocity is pulled in.
+// Measured with the body-frame form: a 0.1 m/s braking innovation on a pitched, turned filter moved
+// the attitude by ~1e-3 rad (on the simulated slope runs, ~1 deg of yaw at every stop).
+TEST(Stage1, ZeroVelocityUpdateDoesNotRotateAnUncorrelatedAttitude) {
+  for (const bool explicit_sigma : {false, true}) {
+    BiasAwareEkf ekf{Stage1Options{}};
+    const Eigen::Quaterniond q0(rotationFromRpy(0.05, -0.25, 0.6));
+    ekf.initialize(q0, Vec3(0.08, 0.06, 0.03), Vec3::Zero(), 0.01);
+    if (explicit_sigma) {
+      ekf.updateZeroVelocity(0.01);
+    } else {
+      ekf.updateZeroVelocity();
+    }
+    EXPECT_LT(ekf.q_wb().angularDistance(q0), 1e-12);
+    EXPECT_LT(ekf.v_w().norm(), 0.01);
+  }
+}
+
 // AHRS roll/pitch (updateTilt): a filter started 3 deg off in roll and pitch at rest is pulled to the
 // AHRS attitude; its yaw, which an AHRS without magnetometer cannot tell, is left alone. 50 updates of
 // 0.01 rad each average to ~1.4e-3 rad against the 0.02 rad prior; 0.005 rad bounds that, while a

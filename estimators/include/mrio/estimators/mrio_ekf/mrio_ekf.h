@@ -5,6 +5,7 @@
 //       -> Stage II (pose EKF, 2d or 3d) with asynchronous radar-velocity and yaw updates
 // Standstills are detected from the data and used for initialisation, zero-velocity updates
 // and gyro-bias calibration.
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -36,6 +37,20 @@ struct MrioEkfOptions {
   /// [rad] AHRS roll/pitch fused into Stage I when present (<= 0 off). Weak on purpose: an AHRS tilt
   /// is accelerometer-derived, time-correlated and pulled by accelerations, not white noise at 10 Hz.
   double ahrs_tilt_sigma = 0.05;
+  /// Gyro-bias calibration uses the interior of a standstill only. A robot rolling to a stop still
+  /// turns by hundredths of deg/s for a second after the radar and IMU say static, and one starting
+  /// off turns that slowly before they say moving; taken as zero rate, that is a bias error of the
+  /// same size (1 deg of heading per 100 s). Slots are left out for `standstill_rate_settle_s` after
+  /// a standstill starts and are used `standstill_rate_lookahead_s` late, once the standstill has
+  /// outlasted them by that much (those still pending when it ends are dropped).
+  double standstill_rate_settle_s = 0.8;
+  double standstill_rate_lookahead_s = 0.6;
+  /// A slot in which at least this many radars reported scans but fewer than min_points points
+  /// survived in all: with static clutter removal that means every radar moves slower than about a
+  /// Doppler bin (a robot pivoting on the spot, stopping or starting), so v_b = 0 is taken with
+  /// sigma zero_doppler_abs + the largest lever-arm speed |omega x p_br|; 0 disables. Without it
+  /// the filter coasts on the IMU through a pivot (0.3 m/s and 0.5 m in 8 s on simulated slopes).
+  int silent_radar_min_radars = 3;
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
   double max_imu_gap_s = 0.1;                  ///< longer gaps are reported and bridged with one step
   bool output_imu_rate = false;                ///< also output a state at every IMU sample
@@ -103,6 +118,18 @@ class MrioEkf : public EstimatorBase {
   // Gyro accumulated since the last slot (zero-rate updates during standstill).
   Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();
   int gyro_count_ = 0;
+  // Standstill slots waiting for the standstill to outlast them (standstill_rate_lookahead_s).
+  struct PendingRate {
+    Timestamp t;
+    Eigen::Vector3d gyro_sum;
+    int count;
+  };
+  std::deque<PendingRate> pending_rate_;
+  /// Zero-rate updates for the pending slots the standstill has outlasted; false if one was gated.
+  bool applyPendingRates(Timestamp t);
+  /// The v_b = 0 sigma for a slot whose radars all came back (nearly) empty, if it is one.
+  std::optional<double> silentRadarSigma(const std::vector<SlotScan>& scans,
+                                         const EgoVelocityResult& ego) const;
   // First radar solution that says moving, waiting for the next slot to confirm it.
   struct MovingCandidate {
     Timestamp t;

@@ -20,7 +20,9 @@ struct Stage1Options {
   // gravity-projection errors on slopes (the paper's point).
   double accel_noise = 0.02;  ///< [m/s^2/sqrt(Hz)]
   double gyro_noise = 5e-4;   ///< [rad/s/sqrt(Hz)] datasheets: 6e-5 (VN-100) to 2e-4 (ADIS16448), + vibration
-  double accel_bias_walk = 2e-3;       ///< [m/s^3/sqrt(Hz)]
+  /// [m/s^3/sqrt(Hz)] a cold MEMS IMU drifts by tenths of m/s^2 over minutes; 4e-3 lowered the 3D
+  /// error over ten simulated six-radar runs by 12 % against 2e-3 with 2D unchanged (session-3 note)
+  double accel_bias_walk = 4e-3;
   double gyro_bias_walk = 2e-5;        ///< [rad/s^2/sqrt(Hz)]
   double init_accel_bias_sigma = 0.1;  ///< [m/s^2]
   double init_gyro_bias_sigma = 0.01;  ///< [rad/s] after a static initialisation
@@ -66,6 +68,8 @@ class BiasAwareEkf {
   /// Normalised innovation squared of a body-velocity measurement against the current state.
   double velocityNis(const Vec3& z_b, const Mat3& R) const;
   void updateZeroVelocity();
+  /// v_w = 0 with a given per-axis sigma [m/s] (e.g. every radar point in the zero-Doppler bin).
+  void updateZeroVelocity(double sigma);
   /// AHRS roll/pitch: the measured up direction in the body frame, R_wb_ahrs^T e_z. Its yaw is
   /// not used (it drifts without a magnetometer).
   void updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma);
@@ -78,6 +82,9 @@ class BiasAwareEkf {
   /// Gated standstill: zero velocity, then (if n_samples > 0) zero rate, each against its NIS;
   /// a run of rejections longer than the options allow means the filter is off and is taken.
   StandstillUpdate updateStandstill(const Vec3& mean_gyro_b, int n_samples);
+  /// The two halves of updateStandstill, each gated; true when taken.
+  bool updateGatedZeroVelocity();
+  bool updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples);
   double zeroVelocityNis() const;
   double zeroRateNis(const Vec3& mean_gyro_b, int n_samples) const;
 
@@ -94,7 +101,9 @@ class BiasAwareEkf {
 
  private:
   Eigen::Matrix<double, 3, 12> bodyVelocityJacobian() const;
+  static Eigen::Matrix<double, 3, 12> zeroVelocityJacobian();
   Eigen::Matrix<double, 3, 12> zeroRateJacobian() const;
+  bool passStandstillGate(double chi2, int* gated_in_row, int max_in_row) const;
   double nis(const Vec3& innovation, const Eigen::Matrix<double, 3, 12>& H, const Mat3& R) const;
   template <int M>
   void update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,

@@ -79,14 +79,18 @@ class SlidingWindow {
     std::unique_ptr<ImuPreintegration> imu_to_next;       ///< from this slot to the next (keeps its samples)
     Eigen::Vector3d gyro_mean = Eigen::Vector3d::Zero();  ///< raw gyro since the previous slot
     int gyro_count = 0;
-    bool first = false;  ///< carries the start-of-run prior
+    bool first = false;          ///< carries the start-of-run prior
+    Timestamp static_since = 0;  ///< first slot of the standstill run ending here (if static)
   };
   const std::deque<Slot>& slots() const { return slots_; }
 
  private:
   /// Cost functions touching only slot `k` (Doppler, AHRS, standstill, start prior).
-  void unaryFactors(const Slot& s, std::vector<std::unique_ptr<ceres::CostFunction>>* costs,
+  void unaryFactors(std::size_t k, std::vector<std::unique_ptr<ceres::CostFunction>>* costs,
                     std::vector<std::vector<int>>* blocks) const;
+  /// Slot k's gyro mean calibrates the bias: inside a standstill, as the front end's
+  /// standstill_rate_settle_s / standstill_rate_lookahead_s trim it (the window sees the lookahead).
+  bool calibratesGyro(std::size_t k) const;
   void reintegrateIfNeeded(Slot& s);
   EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
   NavState stateOf(const Slot& s) const;
