@@ -62,6 +62,12 @@ bool StandstillDetector::imuQuiet() const {
          vg.maxCoeff() < options_.gyro_std_max * options_.gyro_std_max && (mg - b_g_).norm() < max_rate;
 }
 
+double StandstillDetector::gyroStdMax() const {
+  if (n_ < 2) return 0.0;
+  const Eigen::Vector3d mg = sum_g_ / n_;
+  return std::sqrt((sum_g2_ / n_ - mg.cwiseAbs2()).cwiseMax(0.0).maxCoeff());
+}
+
 bool StandstillDetector::radarSaysMoving(Timestamp t) const {
   return last_verdict_ == RadarVerdict::kMoving &&
          t - last_verdict_t_ <= fromSeconds(options_.radar_memory_s);

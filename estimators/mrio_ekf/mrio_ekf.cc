@@ -48,6 +48,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
   v.field("standstill_rate_settle_s", o.standstill_rate_settle_s);
   v.field("standstill_rate_lookahead_s", o.standstill_rate_lookahead_s);
+  v.field("zero_rate_sigma_min", o.zero_rate_sigma_min);
   v.field("silent_radar_min_radars", o.silent_radar_min_radars);
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
@@ -170,7 +171,7 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
   while (!pending_rate_.empty() &&
          toSeconds(t - pending_rate_.front().t) >= options_.standstill_rate_lookahead_s - 1e-6) {
     const PendingRate& p = pending_rate_.front();
-    const bool taken = stage1_.updateGatedZeroRate(p.gyro_sum / p.count, p.count);
+    const bool taken = stage1_.updateGatedZeroRate(p.gyro_sum / p.count, p.count, p.sample_sigma);
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     all_taken = all_taken && taken;
     pending_rate_.pop_front();
@@ -234,7 +235,10 @@ void MrioEkf::processSlot() {
   }
   if (standstill.velocity) {
     if (gyro_count_ > 0 && standstill_.staticDuration(t_filter_) >= options_.standstill_rate_settle_s)
-      pending_rate_.push_back({t_slot, gyro_sum_, gyro_count_});
+      pending_rate_.push_back({t_slot, gyro_sum_, gyro_count_,
+                               options_.zero_rate_sigma_min > 0.0
+                                   ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
+                                   : -1.0});
     standstill.rate = applyPendingRates(t_filter_);
   } else {
     stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(pending_rate_.size()));
@@ -249,6 +253,7 @@ void MrioEkf::processSlot() {
       stage2_2d_.updateZeroVelocity();
     }
   } else if (const std::optional<double> sigma = silentRadarSigma(scans, ego)) {
+    if (record_slots_) slot_records_.back().silent_sigma = *sigma;
     stage1_.updateZeroVelocity(*sigma);
     if (mode_3d_) {
       stage2_3d_.updateBodyVelocity(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity() * *sigma * *sigma,

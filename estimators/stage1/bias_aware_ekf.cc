@@ -171,9 +171,14 @@ Eigen::Matrix<double, 3, 12> BiasAwareEkf::zeroRateJacobian() const {
   return H;
 }
 
-double BiasAwareEkf::zeroRateNis(const Vec3& mean_gyro_b, int n_samples) const {
+double BiasAwareEkf::zeroRateVariance(int n_samples, double sample_sigma) const {
+  const double s = sample_sigma > 0.0 ? sample_sigma : options_.zero_rate_sigma;
+  return s * s / n_samples;
+}
+
+double BiasAwareEkf::zeroRateNis(const Vec3& mean_gyro_b, int n_samples, double sample_sigma) const {
   if (n_samples <= 0) return 0.0;
-  const double s2 = options_.zero_rate_sigma * options_.zero_rate_sigma / n_samples;
+  const double s2 = zeroRateVariance(n_samples, sample_sigma);
   return nis(mean_gyro_b - b_g_, zeroRateJacobian(), Mat3::Identity() * s2);
 }
 
@@ -192,12 +197,12 @@ bool BiasAwareEkf::updateGatedZeroVelocity() {
   return true;
 }
 
-bool BiasAwareEkf::updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples) {
+bool BiasAwareEkf::updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples, double sample_sigma) {
   if (!initialized_ || n_samples <= 0 ||
-      !passStandstillGate(zeroRateNis(mean_gyro_b, n_samples), &zero_rate_gated_in_row_,
+      !passStandstillGate(zeroRateNis(mean_gyro_b, n_samples, sample_sigma), &zero_rate_gated_in_row_,
                           options_.zero_rate_max_gated_in_row))
     return false;
-  updateZeroRate(mean_gyro_b, n_samples);
+  updateZeroRate(mean_gyro_b, n_samples, sample_sigma);
   return true;
 }
 
@@ -217,10 +222,10 @@ void BiasAwareEkf::updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma)
   update<3>(up_measured - up_predicted, H, Mat3::Identity() * sigma * sigma);
 }
 
-void BiasAwareEkf::updateZeroRate(const Vec3& mean_gyro_b, int n_samples) {
+void BiasAwareEkf::updateZeroRate(const Vec3& mean_gyro_b, int n_samples, double sample_sigma) {
   if (!initialized_ || n_samples <= 0) return;
   const Eigen::Matrix<double, 3, 12> H = zeroRateJacobian();
-  const double s2 = options_.zero_rate_sigma * options_.zero_rate_sigma / n_samples;
+  const double s2 = zeroRateVariance(n_samples, sample_sigma);
   update<3>(mean_gyro_b - b_g_, H, Mat3::Identity() * s2);
 }
 

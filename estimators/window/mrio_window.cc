@@ -56,6 +56,7 @@ void MrioWindow::collectFrontEnd() {
       in.t = t;
       in.guess = initialGuess(out.state);
       in.is_static = out.state.is_static;
+      in.silent_sigma = rec.silent_sigma;
       in.realtime = out;
       in.realtime.smoothed = false;
       // The front end refers a slot to the IMU sample it had propagated to: the latest one, or the

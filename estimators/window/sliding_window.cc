@@ -153,6 +153,9 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     add(std::make_unique<GravityDirectionFactor>(s.in.ahrs_q_wb->conjugate() * Vec3::UnitZ(),
                                                  options_.ahrs_tilt_sigma),
         {kPose});
+  if (s.in.silent_sigma > 0.0 && !s.in.is_static)
+    add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / s.in.silent_sigma),
+        {kPose, kSpeedBias});
   if (s.in.is_static) {
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / options_.zero_velocity_sigma),
         {kPose, kSpeedBias});

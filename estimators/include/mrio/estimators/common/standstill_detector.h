@@ -47,6 +47,8 @@ class StandstillDetector {
   Eigen::Vector3d meanAccel() const { return n_ ? Eigen::Vector3d(sum_a_ / n_) : Eigen::Vector3d::Zero(); }
   Eigen::Vector3d meanGyro() const { return n_ ? Eigen::Vector3d(sum_g_ / n_) : Eigen::Vector3d::Zero(); }
   int windowSamples() const { return n_; }
+  /// Largest per-axis gyro standard deviation over the window (the gyro's scatter at rest).
+  double gyroStdMax() const;
   /// Call after each input to track the start of the current standstill.
   void refresh(Timestamp t);
 

@@ -45,6 +45,11 @@ struct MrioEkfOptions {
   /// outlasted them by that much (those still pending when it ends are dropped).
   double standstill_rate_settle_s = 0.8;
   double standstill_rate_lookahead_s = 0.6;
+  /// [rad/s] The zero-rate pseudo-measurement's per-sample sigma is the gyro's own scatter over the
+  /// standstill detector's window (largest axis), but not below this; <= 0: stage1.zero_rate_sigma
+  /// fixed. A fixed 2e-3 is 2x a Pixhawk's white noise and 30x a VN-100's, so a short standstill
+  /// barely moved their bias.
+  double zero_rate_sigma_min = 2e-4;
   /// A slot in which at least this many radars reported scans but fewer than min_points points
   /// survived in all: with static clutter removal that means every radar moves slower than about a
   /// Doppler bin (a robot pivoting on the spot, stopping or starting), so v_b = 0 is taken with
@@ -78,6 +83,7 @@ class MrioEkf : public EstimatorBase {
     std::vector<Eigen::Vector3d> omega_b;                 ///< bias-corrected body rate per scan
     std::vector<Eigen::Vector3d> velocity_offset_b;       ///< v_b(scan) - v_b(t) per scan
     Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< the front end's at the slot
+    double silent_sigma = 0.0;  ///< > 0: every radar came back empty, v_b = 0 with this sigma [m/s]
   };
   /// Records every closed slot (off by default: costs a copy of the scans).
   void setRecordSlots(bool on) { record_slots_ = on; }
@@ -123,6 +129,7 @@ class MrioEkf : public EstimatorBase {
     Timestamp t;
     Eigen::Vector3d gyro_sum;
     int count;
+    double sample_sigma;  ///< <= 0: stage1's fixed one
   };
   std::deque<PendingRate> pending_rate_;
   /// Zero-rate updates for the pending slots the standstill has outlasted; false if one was gated.

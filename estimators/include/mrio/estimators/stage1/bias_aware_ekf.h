@@ -73,7 +73,8 @@ class BiasAwareEkf {
   /// AHRS roll/pitch: the measured up direction in the body frame, R_wb_ahrs^T e_z. Its yaw is
   /// not used (it drifts without a magnetometer).
   void updateTilt(const Eigen::Quaterniond& q_wb_ahrs, double sigma);
-  void updateZeroRate(const Vec3& mean_gyro_b, int n_samples);
+  /// `sample_sigma` [rad/s]: the gyro's per-sample scatter at rest (<= 0: options().zero_rate_sigma).
+  void updateZeroRate(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0);
   /// Which standstill pseudo-measurements the gates let through.
   struct StandstillUpdate {
     bool velocity = false;
@@ -84,9 +85,9 @@ class BiasAwareEkf {
   StandstillUpdate updateStandstill(const Vec3& mean_gyro_b, int n_samples);
   /// The two halves of updateStandstill, each gated; true when taken.
   bool updateGatedZeroVelocity();
-  bool updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples);
+  bool updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0);
   double zeroVelocityNis() const;
-  double zeroRateNis(const Vec3& mean_gyro_b, int n_samples) const;
+  double zeroRateNis(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0) const;
 
   Eigen::Quaterniond q_wb() const { return q_wb_; }
   Vec3 v_w() const { return v_w_; }
@@ -104,6 +105,7 @@ class BiasAwareEkf {
   static Eigen::Matrix<double, 3, 12> zeroVelocityJacobian();
   Eigen::Matrix<double, 3, 12> zeroRateJacobian() const;
   bool passStandstillGate(double chi2, int* gated_in_row, int max_in_row) const;
+  double zeroRateVariance(int n_samples, double sample_sigma) const;
   double nis(const Vec3& innovation, const Eigen::Matrix<double, 3, 12>& H, const Mat3& R) const;
   template <int M>
   void update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,

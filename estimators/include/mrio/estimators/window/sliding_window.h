@@ -35,6 +35,7 @@ struct SlotInput {
   NavState guess;                 ///< initial guess (q_wb, p_wb, v_w, biases)
   std::vector<WindowScan> scans;  ///< all points after the sensing-radius filter
   bool is_static = false;
+  double silent_sigma = 0.0;  ///< > 0: the radars came back empty (MrioEkf::SlotRecord), v_b = 0
   std::optional<Eigen::Quaterniond> ahrs_q_wb;
   EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
   BodyImu imu;               ///< the IMU sample at the slot's time
