@@ -29,5 +29,9 @@ estimators:
   mrio_ekf:
     stage2:
       mode: 3d   # handheld: the rig pitches and rolls
+  ekf_rio:
+    # The published EKF-RIO's launch file for this recording (rio ekf_rio/launch/
+    # ti_mmwave_ekf-rio_rosbag.launch) sets its initial yaw-rate bias; the static calibration refines it.
+    b_0_w_deg: [0.0, 0.0, -0.05]
 map:
   voxel_size: 0.1
