@@ -12,6 +12,8 @@ void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.field("slot_window_s", o.slot_window_s);
   v.field("max_accel", o.max_accel);
+  v.field("rate_settle_s", o.rate_settle_s);
+  v.field("rate_lookahead_s", o.rate_lookahead_s);
 }
 
 std::string DeadReckoningOptions::validate() const {
@@ -19,6 +21,8 @@ std::string DeadReckoningOptions::validate() const {
     if (!e.empty()) return e;
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (!(max_accel > 0.0)) return "max_accel must be > 0";
+  if (!(rate_settle_s >= 0.0 && rate_lookahead_s >= 0.0))
+    return "rate_settle_s and rate_lookahead_s must be >= 0";
   return "";
 }
 
@@ -39,9 +43,29 @@ void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
   if (slots_.dueAt(imu.t)) processSlot();
   const bool is_static = standstill_.staticDuration(imu.t) >= options_.standstill.init_static_s;
+  if (is_static && !was_static_) {
+    pending_gyro_.clear();
+    static_gyro_sum_.setZero();
+    static_gyro_n_ = 0;
+  }
+  if (!is_static) pending_gyro_.clear();
+  was_static_ = is_static;
   if (is_static) {
-    // Standstill: the mean gyro is the bias; the mean specific force gives the tilt.
-    b_g_ = standstill_.meanGyro();
+    // Standstill: the mean gyro over its interior is the bias (until there is one, the detector's
+    // window mean); the mean specific force gives the tilt.
+    if (standstill_.staticDuration(imu.t) >= options_.rate_settle_s)
+      pending_gyro_.emplace_back(imu.t, imu.gyro_b);
+    while (!pending_gyro_.empty() &&
+           toSeconds(imu.t - pending_gyro_.front().first) >= options_.rate_lookahead_s - 1e-9) {
+      static_gyro_sum_ += pending_gyro_.front().second;
+      ++static_gyro_n_;
+      pending_gyro_.pop_front();
+    }
+    if (static_gyro_n_ > 0) {
+      b_g_ = static_gyro_sum_ / static_gyro_n_;
+    } else if (!initialized_) {
+      b_g_ = standstill_.meanGyro();
+    }
     const Eigen::Quaterniond tilt = attitudeFromGravity(standstill_.meanAccel());
     const double yaw = initialized_ ? yawOf(q_wb_) : 0.0;
     q_wb_ = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * tilt);

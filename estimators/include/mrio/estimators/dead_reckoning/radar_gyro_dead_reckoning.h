@@ -2,7 +2,9 @@
 // `dead-reckoning`: a deliberately simple yardstick. Attitude from the gyro (bias averaged at
 // every detected standstill), position from the latest radar ego-velocity rotated into the
 // world. No accelerometer beyond the initial tilt. An EKF that loses to this has a bug.
+#include <deque>
 #include <optional>
+#include <utility>
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/common/estimator_base.h"
@@ -25,6 +27,12 @@ struct DeadReckoningOptions {
   StandstillOptions standstill;
   double slot_window_s = 0.095;
   double max_accel = 5.0;  ///< [m/s^2] radar velocities implying more are ignored
+  /// The gyro bias is the mean over a standstill's interior, as mrio-ekf takes it: samples within
+  /// rate_settle_s of its start or rate_lookahead_s of its end are left out (a robot rolling to a
+  /// stop or starting a pivot turns by less than any detector threshold; averaged in, that turned
+  /// the heading by tens of degrees after the pivots of the simulated slope runs).
+  double rate_settle_s = 0.8;
+  double rate_lookahead_s = 0.6;
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o);
@@ -50,6 +58,11 @@ class RadarGyroDeadReckoning : public EstimatorBase {
   Eigen::Vector3d v_b_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d b_g_ = Eigen::Vector3d::Zero();
   Timestamp last_velocity_t_ = 0;
+  // Gyro samples of the current standstill: waiting to outlast rate_lookahead_s, then summed.
+  std::deque<std::pair<Timestamp, Eigen::Vector3d>> pending_gyro_;
+  Eigen::Vector3d static_gyro_sum_ = Eigen::Vector3d::Zero();
+  int static_gyro_n_ = 0;
+  bool was_static_ = false;
   RadarSlotAssembler slots_;
   std::vector<RadarScan> slot_storage_;
 };
