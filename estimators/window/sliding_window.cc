@@ -27,7 +27,7 @@ constexpr double kGaugeSigmaYaw = 1e-5;       // [rad]
 ImuNoise noiseOf(const WindowOptions& w) {
   const Stage1Options& o = w.front_end.stage1;
   return {o.accel_noise, o.gyro_noise, w.accel_bias_walk > 0.0 ? w.accel_bias_walk : o.accel_bias_walk,
-          o.gyro_bias_walk};
+          w.gyro_bias_walk > 0.0 ? w.gyro_bias_walk : o.gyro_bias_walk};
 }
 
 RowLoss lossOf(const WindowOptions& o) {

@@ -6,6 +6,7 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.section("front_end", [&](OptionsVisitor& s) { visitOptions(s, o.front_end); });
   v.field("window_s", o.window_s);
   v.field("accel_bias_walk", o.accel_bias_walk);
+  v.field("gyro_bias_walk", o.gyro_bias_walk);
   v.field("solve_every_slots", o.solve_every_slots);
   v.field("doppler_sigma", o.doppler_sigma);
   v.choice("robust_loss", o.robust_loss, {"none", "huber", "cauchy"});

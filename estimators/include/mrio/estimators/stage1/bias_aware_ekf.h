@@ -23,7 +23,11 @@ struct Stage1Options {
   /// [m/s^3/sqrt(Hz)] a cold MEMS IMU drifts by tenths of m/s^2 over minutes; 4e-3 lowered the 3D
   /// error over ten simulated six-radar runs by 12 % against 2e-3 with 2D unchanged (session-3 note)
   double accel_bias_walk = 4e-3;
-  double gyro_bias_walk = 2e-5;        ///< [rad/s^2/sqrt(Hz)]
+  /// [rad/s^2/sqrt(Hz)] about the datasheet in-run stability of MEMS gyros. Between standstills
+  /// the radars hardly see the bias, so a looser walk only lets driving move it (and the heading with
+  /// it): 5e-6 took the mean 2D error of nine simulated slope runs from 0.37 to 0.32 m against 2e-5,
+  /// loops unchanged (session-3 note).
+  double gyro_bias_walk = 5e-6;
   double init_accel_bias_sigma = 0.1;  ///< [m/s^2]
   double init_gyro_bias_sigma = 0.01;  ///< [rad/s] after a static initialisation
   double init_tilt_sigma = 0.02;       ///< [rad]

@@ -18,6 +18,10 @@ struct WindowOptions {
   /// from tilt: 0.02 / sqrt(10). Measured on simulated loops and slopes: vertical RMSE halves
   /// against the front end's 2e-3, 2D unchanged.
   double accel_bias_walk = 6e-3;
+  /// [rad/s^2/sqrt(Hz)] gyro bias walk of the window (<= 0: the front end's). The window sees the
+  /// bias through its lever-armed Doppler rows, so it keeps the looser walk the front end dropped:
+  /// with the front end's 5e-6 its slope runs got worse (0.43 -> 0.62 m on seed 1).
+  double gyro_bias_walk = 2e-5;
   int solve_every_slots = 8;  ///< solve once this many new slots have arrived (~0.8 s at 10 Hz)
   // Doppler residuals
   double doppler_sigma = 0.1;          ///< [m/s] per point: Doppler noise plus angle noise times speed
