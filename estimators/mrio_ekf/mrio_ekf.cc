@@ -166,6 +166,18 @@ std::optional<double> MrioEkf::silentRadarSigma(const std::vector<SlotScan>& sca
   return options_.ego_velocity.zero_doppler_abs + lever_speed;
 }
 
+void MrioEkf::applySilentRadar(double sigma) {
+  if (record_slots_ && !slot_records_.empty()) slot_records_.back().silent_sigma = sigma;
+  stage1_.updateZeroVelocity(sigma);
+  if (mode_3d_) {
+    stage2_3d_.updateBodyVelocity(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity() * sigma * sigma,
+                                  stage2_3d_.v_b());
+  } else {
+    stage2_2d_.updateSpeed(0.0, sigma * sigma);
+  }
+  stats_.count("radar/silent_slot_updates");
+}
+
 bool MrioEkf::applyPendingRates(Timestamp t) {
   bool all_taken = true;
   while (!pending_rate_.empty() &&
@@ -253,15 +265,13 @@ void MrioEkf::processSlot() {
       stage2_2d_.updateZeroVelocity();
     }
   } else if (const std::optional<double> sigma = silentRadarSigma(scans, ego)) {
-    if (record_slots_) slot_records_.back().silent_sigma = *sigma;
-    stage1_.updateZeroVelocity(*sigma);
-    if (mode_3d_) {
-      stage2_3d_.updateBodyVelocity(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity() * *sigma * *sigma,
-                                    stage2_3d_.v_b());
+    // Gated: empty scans from a rig driving where nothing reflects must not stop a confident filter.
+    if (options_.stage1.velocity_gate_chi2 > 0.0 &&
+        stage1_.zeroVelocityNis(*sigma) > options_.stage1.velocity_gate_chi2) {
+      stats_.count("radar/silent_slot_gated");
     } else {
-      stage2_2d_.updateSpeed(0.0, *sigma * *sigma);
+      applySilentRadar(*sigma);
     }
-    stats_.count("radar/silent_slot_updates");
   } else if (ego.ok()) {
     const bool zero_bin = ego.status == EgoVelocityResult::Status::kStatic;
     if (zero_bin) {

@@ -160,9 +160,10 @@ void BiasAwareEkf::updateZeroVelocity(double sigma) {
   update<3>(-v_w_, zeroVelocityJacobian(), Mat3::Identity() * sigma * sigma);
 }
 
-double BiasAwareEkf::zeroVelocityNis() const {
-  const double s2 = options_.zero_velocity_sigma * options_.zero_velocity_sigma;
-  return nis(-v_w_, zeroVelocityJacobian(), Mat3::Identity() * s2);
+double BiasAwareEkf::zeroVelocityNis() const { return zeroVelocityNis(options_.zero_velocity_sigma); }
+
+double BiasAwareEkf::zeroVelocityNis(double sigma) const {
+  return nis(-v_w_, zeroVelocityJacobian(), Mat3::Identity() * sigma * sigma);
 }
 
 Eigen::Matrix<double, 3, 12> BiasAwareEkf::zeroRateJacobian() const {

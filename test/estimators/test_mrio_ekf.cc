@@ -110,6 +110,7 @@ struct SimOptions {
   double doppler_sigma = 0.02;  ///< [m/s]
   /// [m/s] static clutter removal: points with |Doppler| below this are not reported (0: off)
   double clutter_gate = 0.0;
+  double blind_from = -1.0, blind_to = -1.0;  ///< [s] the radars report empty scans in between
   std::uint32_t seed = 5;
 };
 
@@ -166,7 +167,9 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
       Event e{t0 + fromSeconds(t), false, {}, {}};
       e.scan.t = e.t;
       e.scan.radar_id = static_cast<int>(j);
+      const bool blind = t >= so.blind_from && t < so.blind_to;
       for (const Vec3& l : landmarks) {
+        if (blind) break;
         const Vec3 p_r = R_wr.transpose() * (l - p_wr);
         const double range = p_r.norm();
         if (range < 0.5 || range > 9.5) continue;
@@ -403,6 +406,27 @@ TEST(MrioEkf, SilentRadarsWhileTurningOnTheSpotHoldThePosition) {
   }
   EXPECT_LT(errors[0], 0.05);
   EXPECT_GT(errors[1], 4.0 * errors[0]);
+}
+
+// The same silence while driving (radars that see nothing for 2 s at 0.5 m/s, e.g. an open hall):
+// the filter is confident of its speed, so the v_b = 0 of silent radars fails its gate and is not
+// taken; the filter coasts on the IMU for those 2 s. Taken, it stops the robot: measured 0.77 m off
+// at the end with stage1.velocity_gate_chi2 = 0 (no gate), 0.009 m with it.
+TEST(MrioEkf, SilentRadarsWhileDrivingAreNotAStop) {
+  CircleRun run;
+  run.end = 30.0;
+  SimOptions so;
+  so.blind_from = 20.0;
+  so.blind_to = 22.0;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult r = runEstimator("3d", run, so, rig, 3.0);
+  ASSERT_FALSE(r.outputs.empty());
+  std::cout << "blind 2 s while driving: final 2D error " << r.final_error_2d << " m, "
+            << r.stats.counter("radar/silent_slot_gated") << " silent slots gated, "
+            << r.stats.counter("radar/silent_slot_updates") << " taken\n";
+  EXPECT_GT(r.stats.counter("radar/silent_slot_gated"), 15);
+  EXPECT_EQ(r.stats.counter("radar/silent_slot_updates"), 0);
+  EXPECT_LT(r.final_error_2d, 0.1);
 }
 
 TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {

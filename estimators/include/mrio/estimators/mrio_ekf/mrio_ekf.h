@@ -135,6 +135,7 @@ class MrioEkf : public EstimatorBase {
   /// Zero-rate updates for the pending slots the standstill has outlasted; false if one was gated.
   bool applyPendingRates(Timestamp t);
   /// The v_b = 0 sigma for a slot whose radars all came back (nearly) empty, if it is one.
+  void applySilentRadar(double sigma);
   std::optional<double> silentRadarSigma(const std::vector<SlotScan>& scans,
                                          const EgoVelocityResult& ego) const;
   // First radar solution that says moving, waiting for the next slot to confirm it.

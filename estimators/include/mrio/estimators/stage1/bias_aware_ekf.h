@@ -91,6 +91,7 @@ class BiasAwareEkf {
   bool updateGatedZeroVelocity();
   bool updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0);
   double zeroVelocityNis() const;
+  double zeroVelocityNis(double sigma) const;
   double zeroRateNis(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0) const;
 
   Eigen::Quaterniond q_wb() const { return q_wb_; }
