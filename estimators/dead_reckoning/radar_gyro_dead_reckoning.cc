@@ -31,7 +31,8 @@ RadarGyroDeadReckoning::RadarGyroDeadReckoning(const DeadReckoningOptions& optio
       imu_frontend_(rig.T_bi),
       ego_solver_(options.ego_velocity, rig),
       standstill_(options.standstill),
-      slots_(options.slot_window_s, static_cast<int>(rig.radars.size())) {
+      slots_(options.slot_window_s, static_cast<int>(rig.radars.size())),
+      static_gyro_(options.rate_settle_s, options.rate_lookahead_s) {
   const std::string e = options_.validate();
   if (!e.empty()) throw std::invalid_argument("dead-reckoning options: " + e);
 }
@@ -44,23 +45,19 @@ void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
   if (slots_.dueAt(imu.t)) processSlot();
   const bool is_static = standstill_.staticDuration(imu.t) >= options_.standstill.init_static_s;
   if (is_static && !was_static_) {
-    pending_gyro_.clear();
     static_gyro_sum_.setZero();
     static_gyro_n_ = 0;
   }
-  if (!is_static) pending_gyro_.clear();
+  if (!is_static) static_gyro_.drop();
   was_static_ = is_static;
   if (is_static) {
     // Standstill: the mean gyro over its interior is the bias (until there is one, the detector's
     // window mean); the mean specific force gives the tilt.
-    if (standstill_.staticDuration(imu.t) >= options_.rate_settle_s)
-      pending_gyro_.emplace_back(imu.t, imu.gyro_b);
-    while (!pending_gyro_.empty() &&
-           toSeconds(imu.t - pending_gyro_.front().first) >= options_.rate_lookahead_s - 1e-9) {
-      static_gyro_sum_ += pending_gyro_.front().second;
+    static_gyro_.add(imu.t, standstill_.staticDuration(imu.t), imu.gyro_b);
+    static_gyro_.release(imu.t, [&](const Eigen::Vector3d& g) {
+      static_gyro_sum_ += g;
       ++static_gyro_n_;
-      pending_gyro_.pop_front();
-    }
+    });
     if (static_gyro_n_ > 0) {
       b_g_ = static_gyro_sum_ / static_gyro_n_;
     } else if (!initialized_) {

@@ -79,7 +79,8 @@ MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
       stage2_2d_(options.stage2),
       stage2_3d_(options.stage2),
       mode_3d_(options.stage2.mode == "3d"),
-      slots_(options.slot_window_s, static_cast<int>(rig.radars.size())) {
+      slots_(options.slot_window_s, static_cast<int>(rig.radars.size())),
+      rate_slots_(options.standstill_rate_settle_s, options.standstill_rate_lookahead_s) {
   if (rig.radars.empty()) throw std::invalid_argument("mrio-ekf: the rig has no radar");
 }
 
@@ -180,14 +181,11 @@ void MrioEkf::applySilentRadar(double sigma) {
 
 bool MrioEkf::applyPendingRates(Timestamp t) {
   bool all_taken = true;
-  while (!pending_rate_.empty() &&
-         toSeconds(t - pending_rate_.front().t) >= options_.standstill_rate_lookahead_s - 1e-6) {
-    const PendingRate& p = pending_rate_.front();
-    const bool taken = stage1_.updateGatedZeroRate(p.gyro_sum / p.count, p.count, p.sample_sigma);
+  rate_slots_.release(t, [&](const RateSlot& r) {
+    const bool taken = stage1_.updateGatedZeroRate(r.gyro_sum / r.count, r.count, r.sample_sigma);
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     all_taken = all_taken && taken;
-    pending_rate_.pop_front();
-  }
+  });
   return all_taken;
 }
 
@@ -246,15 +244,15 @@ void MrioEkf::processSlot() {
     if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
   }
   if (standstill.velocity) {
-    if (gyro_count_ > 0 && standstill_.staticDuration(t_filter_) >= options_.standstill_rate_settle_s)
-      pending_rate_.push_back({t_slot, gyro_sum_, gyro_count_,
-                               options_.zero_rate_sigma_min > 0.0
-                                   ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
-                                   : -1.0});
+    if (gyro_count_ > 0)
+      rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_),
+                      {gyro_sum_, gyro_count_,
+                       options_.zero_rate_sigma_min > 0.0
+                           ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
+                           : -1.0});
     standstill.rate = applyPendingRates(t_filter_);
   } else {
-    stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(pending_rate_.size()));
-    pending_rate_.clear();
+    stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(rate_slots_.drop()));
   }
   const bool is_static = standstill.velocity && standstill.rate;
   if (standstill.velocity) {

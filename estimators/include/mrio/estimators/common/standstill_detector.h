@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 #include <deque>
 #include <string>
+#include <utility>
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/core/time.h"
@@ -68,6 +69,38 @@ class StandstillDetector {
   Timestamp last_verdict_t_ = 0;
   bool static_now_ = false;
   Timestamp static_since_ = 0;
+};
+
+/// A standstill's interior, for gyro-bias calibration. A robot rolling to a stop still turns slowly
+/// after the detector says static, and one starting off turns before it says moving; so items
+/// (gyro samples or slot sums) are refused for `settle_s` after the standstill starts and held until
+/// the standstill has outlasted them by `lookahead_s`. Those still held when it ends are dropped.
+template <class T>
+class StandstillInterior {
+ public:
+  StandstillInterior(double settle_s, double lookahead_s) : settle_s_(settle_s), lookahead_s_(lookahead_s) {}
+  /// An item at time t of a standstill that has lasted `static_for_s` so far.
+  void add(Timestamp t, double static_for_s, T item) {
+    if (static_for_s >= settle_s_) held_.emplace_back(t, std::move(item));
+  }
+  /// Passes every held item the standstill has outlasted by lookahead_s at time t to f, oldest first.
+  template <class F>
+  void release(Timestamp t, F&& f) {
+    while (!held_.empty() && toSeconds(t - held_.front().first) >= lookahead_s_ - 1e-6) {
+      f(held_.front().second);
+      held_.pop_front();
+    }
+  }
+  /// The standstill ended: drops what is held and says how many.
+  std::size_t drop() {
+    const std::size_t n = held_.size();
+    held_.clear();
+    return n;
+  }
+
+ private:
+  double settle_s_, lookahead_s_;
+  std::deque<std::pair<Timestamp, T>> held_;
 };
 
 }  // namespace mrio

@@ -2,9 +2,7 @@
 // `dead-reckoning`: a deliberately simple yardstick. Attitude from the gyro (bias averaged at
 // every detected standstill), position from the latest radar ego-velocity rotated into the
 // world. No accelerometer beyond the initial tilt. An EKF that loses to this has a bug.
-#include <deque>
 #include <optional>
-#include <utility>
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/common/estimator_base.h"
@@ -58,13 +56,13 @@ class RadarGyroDeadReckoning : public EstimatorBase {
   Eigen::Vector3d v_b_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d b_g_ = Eigen::Vector3d::Zero();
   Timestamp last_velocity_t_ = 0;
-  // Gyro samples of the current standstill: waiting to outlast rate_lookahead_s, then summed.
-  std::deque<std::pair<Timestamp, Eigen::Vector3d>> pending_gyro_;
+  RadarSlotAssembler slots_;
+  std::vector<RadarScan> slot_storage_;
+  // Gyro samples of the current standstill's interior, and the sum of those released.
+  StandstillInterior<Eigen::Vector3d> static_gyro_;
   Eigen::Vector3d static_gyro_sum_ = Eigen::Vector3d::Zero();
   int static_gyro_n_ = 0;
   bool was_static_ = false;
-  RadarSlotAssembler slots_;
-  std::vector<RadarScan> slot_storage_;
 };
 
 }  // namespace mrio

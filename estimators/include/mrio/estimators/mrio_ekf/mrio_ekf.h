@@ -5,7 +5,6 @@
 //       -> Stage II (pose EKF, 2d or 3d) with asynchronous radar-velocity and yaw updates
 // Standstills are detected from the data and used for initialisation, zero-velocity updates
 // and gyro-bias calibration.
-#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -124,15 +123,14 @@ class MrioEkf : public EstimatorBase {
   // Gyro accumulated since the last slot (zero-rate updates during standstill).
   Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();
   int gyro_count_ = 0;
-  // Standstill slots waiting for the standstill to outlast them (standstill_rate_lookahead_s).
-  struct PendingRate {
-    Timestamp t;
+  // Standstill slots for the zero-rate update, trimmed to the standstill's interior.
+  struct RateSlot {
     Eigen::Vector3d gyro_sum;
     int count;
     double sample_sigma;  ///< <= 0: stage1's fixed one
   };
-  std::deque<PendingRate> pending_rate_;
-  /// Zero-rate updates for the pending slots the standstill has outlasted; false if one was gated.
+  StandstillInterior<RateSlot> rate_slots_;
+  /// Zero-rate updates for the slots the standstill has outlasted; false if one was gated.
   bool applyPendingRates(Timestamp t);
   /// The v_b = 0 sigma for a slot whose radars all came back (nearly) empty, if it is one.
   void applySilentRadar(double sigma);
