@@ -244,12 +244,12 @@ void MrioEkf::processSlot() {
     if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
   }
   if (standstill.velocity) {
+    const double rate_sigma = options_.zero_rate_sigma_min > 0.0
+                                  ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
+                                  : -1.0;
+    if (record_slots_ && !slot_records_.empty()) slot_records_.back().zero_rate_sample_sigma = rate_sigma;
     if (gyro_count_ > 0)
-      rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_),
-                      {gyro_sum_, gyro_count_,
-                       options_.zero_rate_sigma_min > 0.0
-                           ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
-                           : -1.0});
+      rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_), {gyro_sum_, gyro_count_, rate_sigma});
     standstill.rate = applyPendingRates(t_filter_);
   } else {
     stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(rate_slots_.drop()));

@@ -20,9 +20,13 @@ using BlockList = std::vector<std::vector<int>>;
 // Block indices of a slot's factors: the slot's own pose and speed-bias, then the next slot's.
 constexpr int kPose = 0, kSpeedBias = 1, kNextPose = 2, kNextSpeedBias = 3;
 
-// The gauge holds what nothing observes; stiff compared with any measurement in the window.
+// The per-solve gauge (gauge: oldest_slot) holds what nothing observes; stiff compared with any
+// measurement in the window.
 constexpr double kGaugeSigmaPosition = 1e-4;  // [m]
 constexpr double kGaugeSigmaYaw = 1e-5;       // [rad]
+// The run's anchor (gauge: first_slot) is a prior the marginalisation carries for the whole run;
+// softer, so the prior's information spread stays within the eigenvalue floor.
+constexpr double kAnchorSigmaPosition = 1e-3;  // [m]
 
 ImuNoise noiseOf(const WindowOptions& w) {
   const Stage1Options& o = w.front_end.stage1;
@@ -163,7 +167,9 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
       Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero();
       b0.tail<3>() = s.gyro_mean;
       Eigen::Matrix<double, 6, 6> L = Eigen::Matrix<double, 6, 6>::Zero();
-      L.bottomRightCorner<3, 3>() = Mat3::Identity() * std::sqrt(s.gyro_count) / options_.zero_rate_sigma;
+      const double sigma =
+          s.in.zero_rate_sample_sigma > 0.0 ? s.in.zero_rate_sample_sigma : options_.zero_rate_sigma;
+      L.bottomRightCorner<3, 3>() = Mat3::Identity() * std::sqrt(s.gyro_count) / sigma;
       add(std::make_unique<BiasFactor>(b0, L), {kSpeedBias});
     }
   }
@@ -181,6 +187,8 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     Eigen::Matrix<double, 6, 1> inv_sigma;
     inv_sigma << Vec3::Constant(1.0 / o.init_accel_bias_sigma), Vec3::Constant(1.0 / o.init_gyro_bias_sigma);
     add(std::make_unique<BiasFactor>(b0, inv_sigma.asDiagonal()), {kSpeedBias});
+    if (options_.gauge == "first_slot")
+      add(std::make_unique<GaugeFactor>(s.pose.data(), kAnchorSigmaPosition, o.init_yaw_sigma), {kPose});
   }
 }
 
@@ -216,8 +224,10 @@ void SlidingWindow::solve() {
   };
   Slot& oldest = slots_.front();
   if (prior_) addResidual(prior_->makeFactor(), {oldest.pose.data(), oldest.speed_bias.data()});
-  addResidual(std::make_unique<GaugeFactor>(oldest.pose.data(), kGaugeSigmaPosition, kGaugeSigmaYaw),
-              {oldest.pose.data()});
+  // Without the anchor's prior (a failed marginalisation dropped it) the oldest slot holds the gauge.
+  if (options_.gauge == "oldest_slot" || (!prior_ && !oldest.first))
+    addResidual(std::make_unique<GaugeFactor>(oldest.pose.data(), kGaugeSigmaPosition, kGaugeSigmaYaw),
+                {oldest.pose.data()});
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     Slot& s = slots_[k];
     double* own[] = {s.pose.data(), s.speed_bias.data()};

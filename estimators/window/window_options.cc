@@ -7,6 +7,7 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("window_s", o.window_s);
   v.field("accel_bias_walk", o.accel_bias_walk);
   v.field("gyro_bias_walk", o.gyro_bias_walk);
+  v.choice("gauge", o.gauge, {"first_slot", "oldest_slot"});
   v.field("solve_every_slots", o.solve_every_slots);
   v.field("doppler_sigma", o.doppler_sigma);
   v.choice("robust_loss", o.robust_loss, {"none", "huber", "cauchy"});
@@ -30,6 +31,7 @@ std::string WindowOptions::validate() const {
   const std::string fe = front_end.validate();
   if (!fe.empty()) return "front_end: " + fe;
   if (!(window_s > 0.0 && window_s <= 60.0)) return "window_s must be in (0, 60] s";
+  if (gauge != "first_slot" && gauge != "oldest_slot") return "gauge must be first_slot or oldest_slot";
   if (solve_every_slots < 1) return "solve_every_slots must be >= 1";
   if (!(doppler_sigma > 0.0)) return "doppler_sigma must be > 0";
   if (robust_loss != "none" && robust_loss != "huber" && robust_loss != "cauchy")

@@ -113,6 +113,16 @@ Eigen::Matrix<double, 15, 4> unobservable(const NavState& s) {
   return N;
 }
 
+NavState oldestOf(const SlidingWindow& w) {
+  NavState s;
+  const auto& slot = w.slots().front();
+  s.q_wb = poseQuat(slot.pose.data());
+  s.p_wb = posePos(slot.pose.data());
+  s.v_w = Eigen::Map<const Vec3>(slot.speed_bias.data());
+  return s;
+}
+
+// gauge: oldest_slot holds position and yaw in each solve, so its prior must not hold them too.
 TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
   const Scenario sc;
   const Rig rig = sixRadarRig();
@@ -120,20 +130,14 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
     WindowOptions o;
     o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
     o.doppler_factor = factor;
+    o.gauge = "oldest_slot";
     SlidingWindow w(o, rig);
     SlotFeeder feed(sc, rig, 1);
     for (int k = 0; k < 4; ++k) feed.add(w, k);
     for (int m = 0; m < 2; ++m) {  // the second prior is built on the first one
       w.marginalizeOldest();
       const Eigen::MatrixXd H = w.prior()->information();
-      const NavState oldest = [&] {
-        NavState s;
-        const auto& slot = w.slots().front();
-        s.q_wb = poseQuat(slot.pose.data());
-        s.p_wb = posePos(slot.pose.data());
-        s.v_w = Eigen::Map<const Vec3>(slot.speed_bias.data());
-        return s;
-      }();
+      const NavState oldest = oldestOf(w);
       const Eigen::Matrix<double, 15, 4> N = unobservable(oldest);
       for (int c = 0; c < 4; ++c)
         EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
@@ -147,6 +151,28 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
       EXPECT_GT((H * roll).norm(), 1e-3 * H.norm() * roll.norm()) << factor;
       EXPECT_EQ(w.prior()->rank, 11) << factor;  // 15 minus the four unobservable directions
     }
+  }
+}
+
+// gauge: first_slot anchors the first slot and the prior carries the anchor: full rank, with
+// information along position and yaw that the nullspace test above shows the data never adds.
+TEST(WindowPrior, CarriesTheFirstSlotAnchor) {
+  const Scenario sc;
+  const Rig rig = sixRadarRig();
+  WindowOptions o;
+  o.max_solve_time_s = 10.0;
+  o.gauge = "first_slot";
+  SlidingWindow w(o, rig);
+  SlotFeeder feed(sc, rig, 1);
+  for (int k = 0; k < 4; ++k) feed.add(w, k);
+  for (int m = 0; m < 2; ++m) {
+    w.marginalizeOldest();
+    const Eigen::MatrixXd H = w.prior()->information();
+    EXPECT_EQ(w.prior()->rank, 15) << "marginalisation " << m;
+    const Eigen::Matrix<double, 15, 4> N = unobservable(oldestOf(w));
+    for (int c = 0; c < 4; ++c)
+      EXPECT_GT(N.col(c).dot(H * N.col(c)), 1e3 * N.col(c).squaredNorm())
+          << "marginalisation " << m << " direction " << c;
   }
 }
 

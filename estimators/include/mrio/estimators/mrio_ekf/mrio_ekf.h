@@ -83,6 +83,8 @@ class MrioEkf : public EstimatorBase {
     std::vector<Eigen::Vector3d> velocity_offset_b;       ///< v_b(scan) - v_b(t) per scan
     Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< the front end's at the slot
     double silent_sigma = 0.0;  ///< > 0: every radar came back empty, v_b = 0 with this sigma [m/s]
+    /// > 0: at a standstill, the gyro's per-sample scatter the front end's zero-rate term uses [rad/s]
+    double zero_rate_sample_sigma = 0.0;
   };
   /// Records every closed slot (off by default: costs a copy of the scans).
   void setRecordSlots(bool on) { record_slots_ = on; }

@@ -36,6 +36,8 @@ struct SlotInput {
   std::vector<WindowScan> scans;  ///< all points after the sensing-radius filter
   bool is_static = false;
   double silent_sigma = 0.0;  ///< > 0: the radars came back empty (MrioEkf::SlotRecord), v_b = 0
+  /// > 0: the per-sample gyro sigma of the zero-rate term (MrioEkf::SlotRecord), else zero_rate_sigma
+  double zero_rate_sample_sigma = 0.0;
   std::optional<Eigen::Quaterniond> ahrs_q_wb;
   EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
   BodyImu imu;               ///< the IMU sample at the slot's time

@@ -22,6 +22,12 @@ struct WindowOptions {
   /// bias through its lever-armed Doppler rows, so it keeps the looser walk the front end dropped:
   /// with the front end's 5e-6 its slope runs got worse (0.43 -> 0.62 m on seed 1).
   double gyro_bias_walk = 2e-5;
+  /// Where the four directions nothing observes (global position and yaw) are held.
+  /// first_slot: the run's first slot is anchored (the front end's init_yaw_sigma, 1 mm) and the
+  /// marginalisation carries the anchor forward, with its correlations: a standstill that corrects
+  /// the gyro bias then also corrects the heading drifted since, as an EKF does.
+  /// oldest_slot: each solve holds the oldest slot stiffly; the prior carries no position or yaw.
+  std::string gauge = "first_slot";
   int solve_every_slots = 8;  ///< solve once this many new slots have arrived (~0.8 s at 10 Hz)
   // Doppler residuals
   double doppler_sigma = 0.1;          ///< [m/s] per point: Doppler noise plus angle noise times speed
