@@ -1,11 +1,17 @@
 #include "mrio/estimators/dead_reckoning/radar_gyro_dead_reckoning.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "mrio/core/so3.h"
 #include "mrio/estimators/mrio_ekf/mrio_ekf.h"
 
 namespace mrio {
+
+namespace {
+// [s] the radar slot period, and the longest gap over which one velocity confirms another.
+constexpr double kMinSlotGap = 0.1, kMaxSlotGap = 0.25;
+}  // namespace
 
 void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
   v.section("ego_velocity", [&](OptionsVisitor& s) { visitOptions(s, o.ego_velocity); });
@@ -95,11 +101,26 @@ void RadarGyroDeadReckoning::processSlot() {
   EgoVelocityResult ego = ego_solver_.solve(slots_.take(v_b_, &slot_storage_), &stats_);
   using Verdict = StandstillDetector::RadarVerdict;
   // Plausibility instead of a filter: no vehicle changes speed faster than max_accel (a standing
-  // robot that sees only walking people gets their velocity from the solve).
-  const double dt = last_velocity_t_ ? std::max(toSeconds(t_slot - last_velocity_t_), 0.1) : 1e9;
-  const bool plausible = (ego.v_b - v_b_).norm() < options_.max_accel * dt + 0.2;
-  if (ego.ok() && !plausible) stats_.count("radar/implausible_velocity");
-  if (ego.ok() && plausible) last_velocity_t_ = t_slot;
+  // robot that sees only walking people gets their velocity from the solve). A bigger change, as
+  // after a blind spell, must be confirmed by the next slot: a single ghost-dominated scan is not.
+  const auto reachable = [&](const Eigen::Vector3d& from, Timestamp t_from) {
+    const double dt = std::clamp(toSeconds(t_slot - t_from), kMinSlotGap, kMaxSlotGap);
+    return (ego.v_b - from).norm() < options_.max_accel * dt + 0.2;
+  };
+  bool plausible = !last_velocity_t_ || reachable(v_b_, last_velocity_t_);
+  if (ego.ok() && !plausible && candidate_ && toSeconds(t_slot - candidate_->t) <= kMaxSlotGap &&
+      reachable(candidate_->v_b, candidate_->t)) {
+    plausible = true;
+    stats_.count("radar/confirmed_velocity_jump");
+  }
+  if (ego.ok() && !plausible) {
+    stats_.count("radar/implausible_velocity");
+    candidate_ = Candidate{t_slot, ego.v_b};
+  }
+  if (ego.ok() && plausible) {
+    last_velocity_t_ = t_slot;
+    candidate_.reset();
+  }
   const bool moving = plausible && ego.status == EgoVelocityResult::Status::kOk &&
                       ego.v_b.norm() > options_.standstill.moving_speed;
   standstill_.addRadar(t_slot, ego.status == EgoVelocityResult::Status::kStatic ? Verdict::kStatic

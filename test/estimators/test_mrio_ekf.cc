@@ -111,6 +111,9 @@ struct SimOptions {
   /// [m/s] static clutter removal: points with |Doppler| below this are not reported (0: off)
   double clutter_gate = 0.0;
   double blind_from = -1.0, blind_to = -1.0;  ///< [s] the radars report empty scans in between
+  /// [s] the slot starting here reports the Doppler of ghost_v_b (a ghost-dominated frame; < 0: none)
+  double ghost_at = -1.0;
+  Vec3 ghost_v_b = Vec3(-1.6, 0.0, 0.0);
   std::uint32_t seed = 5;
 };
 
@@ -163,7 +166,9 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
       const RadarExtrinsic& r = rig.radars[j];
       const Mat3 R_wr = run.R_wb(t) * r.T_br.R();
       const Vec3 p_wr = run.position(t) + run.R_wb(t) * r.T_br.p;
-      const Vec3 v_r = r.T_br.R().transpose() * (run.vBody(t) + run.omega(t).cross(r.T_br.p));
+      const bool ghost = so.ghost_at >= 0.0 && t >= so.ghost_at && t < so.ghost_at + 0.1;
+      const Vec3 v_r =
+          r.T_br.R().transpose() * ((ghost ? so.ghost_v_b : run.vBody(t)) + run.omega(t).cross(r.T_br.p));
       Event e{t0 + fromSeconds(t), false, {}, {}};
       e.scan.t = e.t;
       e.scan.radar_id = static_cast<int>(j);
@@ -206,12 +211,13 @@ const MrioEkfOptions& defaultMrioEkfOptions() {
 }
 
 RunResult runEstimator(const std::string& mode, const Motion& run, const SimOptions& so, const Rig& rig,
-                       double t_moving = 3.0, const MrioEkfOptions& options = defaultMrioEkfOptions()) {
+                       double t_moving = 3.0, const MrioEkfOptions& options = defaultMrioEkfOptions(),
+                       const std::string& estimator = "mrio-ekf") {
   EstimatorSettings settings;
   settings.mrio_ekf = options;
   settings.mrio_ekf.stage2.mode = mode;
-  std::unique_ptr<Estimator> est = createEstimator("mrio-ekf", settings, rig);
-  EXPECT_EQ(est->name(), "mrio-ekf");
+  std::unique_ptr<Estimator> est = createEstimator(estimator, settings, rig);
+  EXPECT_EQ(est->name(), estimator);
   RunResult res;
   for (const Event& e : simulate(run, rig, so)) {
     if (e.is_imu) {
@@ -427,6 +433,27 @@ TEST(MrioEkf, SilentRadarsWhileDrivingAreNotAStop) {
   EXPECT_GT(r.stats.counter("radar/silent_slot_gated"), 15);
   EXPECT_EQ(r.stats.counter("radar/silent_slot_updates"), 0);
   EXPECT_LT(r.final_error_2d, 0.1);
+}
+
+// The yardstick must not be broken by one frame: after a 1 s blind spell a single slot whose points
+// all read a ghost velocity (2.1 m/s off) is not taken until the next slot confirms it. Taken and
+// held until the speed limit lets the truth back in (0.4 s), it added 0.37 m here.
+TEST(DeadReckoning, IgnoresASingleGhostSlotAfterABlindSpell) {
+  CircleRun run;
+  run.end = 25.0;
+  SimOptions so;
+  so.blind_from = 19.0;
+  so.blind_to = 20.0;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult clean = runEstimator("3d", run, so, rig, 3.0, defaultMrioEkfOptions(), "dead-reckoning");
+  so.ghost_at = 20.0;
+  const RunResult ghost = runEstimator("3d", run, so, rig, 3.0, defaultMrioEkfOptions(), "dead-reckoning");
+  ASSERT_FALSE(clean.outputs.empty());
+  ASSERT_FALSE(ghost.outputs.empty());
+  std::cout << "dead reckoning final 2D error: " << clean.final_error_2d << " m clean, "
+            << ghost.final_error_2d << " m with the ghost slot\n";
+  EXPECT_GE(ghost.stats.counter("radar/implausible_velocity"), 1);
+  EXPECT_LT(std::abs(ghost.final_error_2d - clean.final_error_2d), 0.05);
 }
 
 TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {

@@ -56,6 +56,12 @@ class RadarGyroDeadReckoning : public EstimatorBase {
   Eigen::Vector3d v_b_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d b_g_ = Eigen::Vector3d::Zero();
   Timestamp last_velocity_t_ = 0;
+  /// A radar velocity too far from the current one, taken only if the next slot agrees with it.
+  struct Candidate {
+    Timestamp t = 0;
+    Eigen::Vector3d v_b = Eigen::Vector3d::Zero();
+  };
+  std::optional<Candidate> candidate_;
   RadarSlotAssembler slots_;
   std::vector<RadarScan> slot_storage_;
   // Gyro samples of the current standstill's interior, and the sum of those released.
