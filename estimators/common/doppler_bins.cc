@@ -34,4 +34,14 @@ double binnedDopplerMean(double y, double bin, double mu, double s) {
   return a > 0.0 ? y - 0.5 * bin : y + 0.5 * bin;  // far outside the bin: its nearest edge
 }
 
+double zeroBinSelectionShift(double zero, double bin, double mu, double s) {
+  constexpr double kInvSqrt2 = 0.70710678118654752, kInvSqrt2Pi = 0.39894228040143268;
+  const double a = (zero - 0.5 * bin - mu) / s, b = (zero + 0.5 * bin - mu) / s;
+  const double p_zero = 0.5 * (std::erf(b * kInvSqrt2) - std::erf(a * kInvSqrt2));
+  // d/dmu of log(1 - P0), times s^2: s (phi(a) - phi(b)) / (1 - P0). Capped where the point should
+  // hardly have been reported at all (P0 -> 1): there the Gaussian tail says little.
+  const double kept = std::max(1.0 - p_zero, 0.05);
+  return s * kInvSqrt2Pi * (std::exp(-0.5 * a * a) - std::exp(-0.5 * b * b)) / kept;
+}
+
 }  // namespace mrio

@@ -78,6 +78,8 @@ std::string EgoVelocityOptions::validate() const {
   if (!(doppler_bin_sigma > 0.0)) return "ego_velocity.doppler_bin_sigma must be > 0";
   if (!std::isfinite(doppler_quantization)) return "ego_velocity.doppler_quantization must be finite";
   if (quantization_iterations < 0) return "ego_velocity.quantization_iterations must be >= 0";
+  if (zero_bin != "auto" && zero_bin != "removed" && zero_bin != "kept")
+    return "ego_velocity.zero_bin must be auto, removed or kept";
   if (velocity_sigma_offset < 0.0) return "ego_velocity.velocity_sigma_offset must be >= 0";
   if (!(outlier_sigmas > 0.0)) return "ego_velocity.outlier_sigmas must be > 0";
   if (outlier_min_abs < 0.0) return "ego_velocity.outlier_min_abs must be >= 0";
@@ -133,7 +135,11 @@ std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vec
 }
 
 EgoVelocitySolver::EgoVelocitySolver(const EgoVelocityOptions& options, const Rig& rig)
-    : options_(options), rig_(rig), rng_(options.ransac_seed), detected_bin_(rig.radars.size(), 0.0) {
+    : options_(options),
+      rig_(rig),
+      rng_(options.ransac_seed),
+      detected_bin_(rig.radars.size(), 0.0),
+      zero_bin_seen_(rig.radars.size(), 0) {
   const std::string err = options_.validate();
   if (!err.empty()) throw std::invalid_argument(err);
 }
@@ -161,6 +167,11 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, Ru
     const std::vector<RadarPoint> points = filterPoints(radar, scan->points, stats);
     const double bin = quantizationOf(scan->radar_id, points);
     if (stats && bin > 0.0) stats->count("ego_velocity/quantized_scans");
+    char& zero_seen = zero_bin_seen_[static_cast<std::size_t>(scan->radar_id)];
+    if (bin > 0.0)
+      for (const RadarPoint& p : points) zero_seen = zero_seen || std::abs(p.doppler) < 0.5 * bin;
+    const bool zero_removed =
+        bin > 0.0 && (options_.zero_bin == "removed" || (options_.zero_bin == "auto" && !zero_seen));
     for (const RadarPoint& p : points) {
       const Eigen::Vector3d d_r = p.p_r / p.p_r.norm();
       const Eigen::Vector3d d_b = R_br * d_r;
@@ -169,7 +180,8 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, Ru
       const Eigen::Vector3d t_az(-std::sin(az), std::cos(az), 0.0);
       const Eigen::Vector3d t_el(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az), std::cos(el));
       rows.push_back({-d_b, p.doppler + d_b.dot(known_velocity_b), (radar.T_br * p.p_r).cast<float>(),
-                      R_br * t_az, R_br * t_el, bin});
+                      R_br * t_az, R_br * t_el, bin,
+                      zero_removed ? d_b.dot(known_velocity_b) : std::numeric_limits<double>::quiet_NaN()});
     }
   }
   return solveRows(rows, stats);
@@ -217,7 +229,9 @@ bool EgoVelocitySolver::refineQuantized(const std::vector<Row>& rows, const std:
       const double mu = r.h.dot(*v);
       const double ta = r.t_az.dot(*v), te = r.t_el.dot(*v);
       const double s = std::sqrt(sd2 + sa2 * ta * ta + se2 * te * te);
-      expected[static_cast<std::size_t>(i)].y = binnedDopplerMean(r.y, r.bin, mu, s);
+      double y = binnedDopplerMean(r.y, r.bin, mu, s);
+      if (std::isfinite(r.y_zero)) y += zeroBinSelectionShift(r.y_zero, r.bin, mu, s);
+      expected[static_cast<std::size_t>(i)].y = y;
     }
     Eigen::Vector3d next;
     if (!fit(expected, idx,

@@ -29,6 +29,7 @@ void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
   v.field("doppler_quantization", o.doppler_quantization);
   v.field("doppler_bin_sigma", o.doppler_bin_sigma);
   v.field("quantization_iterations", o.quantization_iterations);
+  v.choice("zero_bin", o.zero_bin, {"auto", "removed", "kept"});
   v.field("residual_test_z", o.residual_test_z);
   v.field("ransac_inlier_threshold", o.ransac_inlier_threshold);
   v.field("ransac_outlier_probability", o.ransac_outlier_probability);

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "mrio/core/so3.h"
+#include "mrio/estimators/common/doppler_bins.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
 
 namespace mrio {
@@ -617,6 +618,68 @@ TEST(EgoVelocity, QuantisedDopplerIsSolvedAsIntervals) {
   EXPECT_LT(sum_abs_em, 0.5 * sum_abs_plain);
 }
 
+// Static clutter removal empties the zero-Doppler bin: a point nearly perpendicular to the motion is
+// reported only when its noise pushed it into the next bin, so what remains reads too fast. No angle
+// noise here (that bias is the tests above); 0.5 m/s forward, 0.03 m/s noise, 0.1249 m/s bins, the
+// zero bin deleted, 3000 slots of 4 x 30 points. zero_bin: removed solves with the likelihood given
+// that a point was reported. Measured (seed 12): kept +0.164 % (standard error 0.022 %), removed
+// +0.040 %. Bounds: kept above 0.1 % (the effect is there), removed below 40 % of it.
+// The selection term pulls towards the removed bin, and only near it: at a predicted Doppler of
+// 0.05 m/s (inside the zero bin of 0.1249 m/s bins, 0.03 m/s noise) the expected reported value
+// moves down; four bins away it does not move; mirrored below zero it moves up.
+TEST(DopplerBins, ZeroBinSelectionShiftPullsTowardsTheRemovedBinOnlyNearIt) {
+  const double bin = 0.1249, s = 0.03;
+  EXPECT_LT(zeroBinSelectionShift(0.0, bin, 0.05, s), -0.005);
+  EXPECT_GT(zeroBinSelectionShift(0.0, bin, -0.05, s), 0.005);
+  EXPECT_NEAR(zeroBinSelectionShift(0.0, bin, 0.05, s), -zeroBinSelectionShift(0.0, bin, -0.05, s), 1e-12);
+  EXPECT_LT(std::abs(zeroBinSelectionShift(0.0, bin, 4.0 * bin, s)), 1e-9);
+  // The zero bin sits where the raw Doppler is zero, wherever that is on the solve's scale.
+  EXPECT_NEAR(zeroBinSelectionShift(0.3, bin, 0.35, s), zeroBinSelectionShift(0.0, bin, 0.05, s), 1e-12);
+}
+
+TEST(EgoVelocity, ZeroBinRemovalIsCorrectedForWhenDeclared) {
+  const Rig rig = fourRadarRig();
+  const Eigen::Vector3d omega = Eigen::Vector3d::Zero(), v_b(0.5, 0.0, 0.0);
+  const double bin = 0.1249;
+  SceneOptions so;
+  so.doppler_sigma = 0.03;
+  EgoVelocityOptions kept = optionsFor(EgoVelocityMethod::kLeastSquares);
+  EgoVelocityOptions removed = kept;
+  removed.zero_bin = "removed";
+  EgoVelocityOptions automatic = kept;
+  automatic.zero_bin = "auto";
+  EgoVelocitySolver solver_kept(kept, rig), solver_removed(removed, rig), solver_auto(automatic, rig);
+  std::mt19937 rng(12);
+  double sum_kept = 0.0, sum_removed = 0.0, sum2_kept = 0.0;
+  const int n = 3000;
+  for (int trial = 0; trial < n; ++trial) {
+    std::vector<RadarScan> scans = staticScans(rig, v_b, omega, so, rng);
+    for (RadarScan& s : scans) {
+      std::vector<RadarPoint> reported;
+      for (RadarPoint p : s.points) {
+        p.doppler = bin * std::round(p.doppler / bin);
+        if (std::abs(p.doppler) > 0.5 * bin) reported.push_back(p);
+      }
+      s.points = reported;
+    }
+    const EgoVelocityResult a = solver_kept.solve(slotOf(scans), omega, nullptr);
+    const EgoVelocityResult b = solver_removed.solve(slotOf(scans), omega, nullptr);
+    const EgoVelocityResult c = solver_auto.solve(slotOf(scans), omega, nullptr);
+    ASSERT_EQ(a.status, Status::kOk);
+    ASSERT_EQ(b.status, Status::kOk);
+    EXPECT_EQ(c.v_b, b.v_b);  // auto: no zero-Doppler point was ever reported
+    sum_kept += a.v_b.x() / v_b.x() - 1.0;
+    sum2_kept += std::pow(a.v_b.x() / v_b.x() - 1.0, 2);
+    sum_removed += b.v_b.x() / v_b.x() - 1.0;
+  }
+  const double bias_kept = sum_kept / n, bias_removed = sum_removed / n;
+  std::cout << "zero bin removed, speed bias: kept " << 100.0 * bias_kept << " %, removed "
+            << 100.0 * bias_removed << " % (standard error "
+            << 100.0 * std::sqrt((sum2_kept / n - bias_kept * bias_kept) / n) << " %)\n";
+  EXPECT_GT(bias_kept, 0.001);
+  EXPECT_LT(std::abs(bias_removed), 0.4 * bias_kept);
+}
+
 // A slot whose points do not fit one ego-motion (random Doppler: people and ghosts only) fails the
 // residual test instead of becoming a confident wrong velocity; the next clean slot is solved again.
 TEST(EgoVelocity, InconsistentSlotFailsTheResidualTest) {
@@ -654,6 +717,9 @@ TEST(EgoVelocity, OptionsValidationAndNames) {
   o = {};
   o.velocity_sigma_offset = -0.1;
   EXPECT_NE(o.validate().find("velocity_sigma_offset"), std::string::npos);
+  o = {};
+  o.zero_bin = "gone";
+  EXPECT_NE(o.validate().find("zero_bin"), std::string::npos);
   for (EgoVelocityMethod m :
        {EgoVelocityMethod::kLeastSquares, EgoVelocityMethod::kTotalLeastSquares, EgoVelocityMethod::kRansac})
     EXPECT_EQ(egoVelocityMethodFromString(toString(m)), m);

@@ -16,4 +16,11 @@ double detectDopplerBin(const std::vector<RadarPoint>& points, double known);
 /// Mean of N(mu, s^2) given that it fell into [y - bin/2, y + bin/2] (the E-step of an EM solve).
 double binnedDopplerMean(double y, double bin, double mu, double s);
 
+/// Static clutter removal empties the zero-Doppler bin [zero - bin/2, zero + bin/2], so a slow
+/// target is reported only when its noise pushed it out: the values that remain are biased away
+/// from zero, and a solve on them overestimates speed (0.1-0.5 % in simulated tunnels). The
+/// likelihood of a value given that it was reported is P(bin) / (1 - P(zero bin)); in an EM solve
+/// on conditional means, the second factor adds this term to the point's expected Doppler.
+double zeroBinSelectionShift(double zero, double bin, double mu, double s);
+
 }  // namespace mrio

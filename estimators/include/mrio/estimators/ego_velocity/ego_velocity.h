@@ -4,6 +4,7 @@
 //   v_d = -d_r . R_br^T (v_b + omega_b x p_br)   (static target, d_r unit direction in r)
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -51,6 +52,13 @@ struct EgoVelocityOptions {
   double doppler_quantization = -1.0;  ///< [m/s] bin width; < 0 detect per scan, 0 off
   double doppler_bin_sigma = 0.03;     ///< [m/s] Doppler noise before rounding (plus angle noise x speed)
   int quantization_iterations = 4;     ///< EM steps (0 off)
+  /// Whether the radar's static clutter removal empties the zero-Doppler bin (see
+  /// zeroBinSelectionShift): auto assumes so for a quantised radar until one of its scans holds a
+  /// zero-Doppler point (a radar without the removal reports them whenever it stands still).
+  /// Default kept (no correction): on 18 simulated runs `removed` took the radar speed bias of the
+  /// slope runs from +0.35-0.47 % to ~0 but left the loops 0.1-0.3 % low, and the mean 2D error
+  /// unchanged (with method errors_in_variables) or worse (least squares); see the session-4 note.
+  std::string zero_bin = "kept";  ///< auto | removed | kept
   /// Residual test: a solve whose residual chi-square (per-point noise from Doppler, bin and angle
   /// noise at that speed, scaled by its running median over slots) exceeds 4x this quantile (a normal
   /// z-score, 3.09 = p 0.001) is no measurement (e.g. a turn on the spot that leaves mostly people
@@ -126,6 +134,8 @@ class EgoVelocitySolver {
     Eigen::Vector3f p_b;
     Eigen::Vector3d t_az, t_el;  ///< body-frame unit tangents of azimuth and elevation at d
     double bin = 0.0;            ///< [m/s] Doppler quantisation of its scan (0: not quantised)
+    /// y of a zero raw Doppler, d_b . (omega x p_br + offset), when the zero bin is removed (else NaN)
+    double y_zero = std::numeric_limits<double>::quiet_NaN();
   };
   /// Doppler bin of this scan's points (0: not quantised); detected bins are remembered per radar.
   double quantizationOf(int radar_id, const std::vector<RadarPoint>& points);
@@ -145,6 +155,7 @@ class EgoVelocitySolver {
   Rig rig_;
   std::mt19937 rng_;
   std::vector<double> detected_bin_;       ///< per radar, 0 until detected
+  std::vector<char> zero_bin_seen_;        ///< per radar: a zero-Doppler point was reported
   double log_typical_chi2_per_dof_ = 0.0;  ///< running median (log) of the residual chi2 per dof
   int residual_tests_ = 0;
 };
