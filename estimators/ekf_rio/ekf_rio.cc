@@ -643,6 +643,24 @@ void EkfRio::finish() {
       stats_.count("ekf_rio/dropped_at_end");
     }
   }
+  if (options_.estimate_extrinsics && initialized_) {
+    // The online calibration's result against the rig's extrinsic: what a user would copy back.
+    for (std::size_t i = 0; i < radars_.size(); ++i) {
+      const Pose3& prior = rig_.radars[i].T_br;
+      const Pose3& est = radars_[i].T_br;
+      // Body-frame rotation taking the configured radar frame to the estimated one: R_est = dR R_prior.
+      const Eigen::Matrix3d dR = est.R() * prior.R().transpose();
+      const int r = radarIndex(static_cast<int>(i));
+      std::ostringstream note;
+      note.precision(3);
+      note << std::fixed << "extrinsic of radar " << rig_.radars[i].name
+           << " after online calibration: translation change [" << (est.p - prior.p).transpose()
+           << "] m, rotation change roll/pitch/yaw about the body axes [" << rollOf(dR) / kDeg << ", "
+           << pitchOf(dR) / kDeg << ", " << yawOf(dR) / kDeg << "] deg (filter sigma of the rotation state ["
+           << (P_.block<3, 3>(r + 3, r + 3).diagonal().cwiseSqrt() / kDeg).transpose() << "] deg)";
+      notes_.push_back(note.str());
+    }
+  }
   if (options_.estimate_time_offset && initialized_) {
     for (std::size_t i = 0; i < radars_.size(); ++i) {
       std::ostringstream note;

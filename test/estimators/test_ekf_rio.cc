@@ -444,6 +444,11 @@ TEST(EkfRio, RecoversPerturbedExtrinsicsOfEachRadar) {
     for (int k = 0; k < 3; ++k)
       EXPECT_LT(std::abs(residual(k)), 3.0 * sigma(k)) << "radar " << i << " axis " << k;
   }
+  // The run summary reports each radar's calibrated extrinsic against the configured one.
+  int calibration_notes = 0;
+  for (const std::string& n : est.notes())
+    calibration_notes += n.find("after online calibration") != std::string::npos;
+  EXPECT_EQ(calibration_notes, 2);
 }
 
 TEST(EkfRio, TimeOffsetConvergesToTheTrueOffset) {
