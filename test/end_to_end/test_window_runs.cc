@@ -12,6 +12,7 @@
 #include "common/temp_dir.h"
 #include "mrio/core/trajectory.h"
 #include "mrio/core/trajectory_metrics.h"
+#include "mrio/pipeline/bias_truth.h"
 #include "mrio/pipeline/compare.h"
 #include "mrio/sim/sim_io.h"
 #include "mrio/sim/simulator.h"
@@ -19,30 +20,16 @@
 namespace mrio {
 namespace {
 
-/// RMS of |estimated - true| accelerometer bias (body frame) over bias.csv rows after `t_from` s.
-double accelBiasRms(const std::string& bias_csv, const sim::SimResult& sim, double t_from) {
-  std::ifstream in(bias_csv);
-  std::string line;
-  std::getline(in, line);  // header
-  const Eigen::Matrix3d R_bi = sim.options.rig.T_bi.R();
-  double sum = 0.0;
-  int n = 0;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string cell;
-    std::vector<double> v;
-    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
-    const double t = v[0] - toSeconds(sim.t0);
-    if (t < t_from || v.size() < 4) continue;
-    // The sidecar's bias history is 10 Hz in the IMU frame: nearest sample.
-    const auto it = std::lower_bound(sim.bias_history.begin(), sim.bias_history.end(), t,
-                                     [](const sim::BiasSample& b, double x) { return b.t < x; });
-    if (it == sim.bias_history.end()) continue;
-    const Eigen::Vector3d truth = R_bi * it->accel;
-    sum += (Eigen::Vector3d(v[1], v[2], v[3]) - truth).squaredNorm();
-    ++n;
-  }
-  return n ? std::sqrt(sum / n) : 1e9;
+/// RMS of |estimated - true| accelerometer bias (body frame) over bias.csv rows after `t_from` s,
+/// against the sidecar `mrio sim` wrote beside the bag (what `mrio compare` prints).
+double accelBiasRms(const std::string& bias_csv, const std::string& bag, double t_from) {
+  std::string error;
+  const std::optional<TrueBiasHistory> truth =
+      readSimSidecar(std::filesystem::path(bag).replace_extension(".json").string(), &error);
+  EXPECT_TRUE(truth.has_value()) << error;
+  if (!truth) return 1e9;
+  const std::optional<BiasErrors> e = biasErrors(bias_csv, *truth, t_from);
+  return e ? e->accel_rms : 1e9;
 }
 
 TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
@@ -69,7 +56,8 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
   for (const CompareRow& r : rows) {
     ASSERT_TRUE(r.run.ok) << r.estimator << ": " << r.run.error;
     ASSERT_TRUE(r.errors.has_value()) << r.estimator << ": " << r.eval_error;
-    bias_rms.push_back(accelBiasRms((std::filesystem::path(r.run_dir) / "bias.csv").string(), sim, 40.0));
+    bias_rms.push_back(accelBiasRms((std::filesystem::path(r.run_dir) / "bias.csv").string(), bag, 40.0));
+    ASSERT_TRUE(r.bias.has_value()) << r.estimator;  // compare's own figure (after 60 s)
     std::cout << r.estimator << ": 2D RMSE " << r.errors->rmse_2d << " m, 3D ATE " << r.errors->ate_3d
               << " m, RMSE Z " << r.errors->rmse_z << " m, RTE " << r.errors->rte_pct << " %, accel bias RMS "
               << bias_rms.back() << " m/s^2 after 40 s\n";
@@ -90,16 +78,17 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
        {"window/slot_time_mismatch", "window/solves_failed", "window/marginalization_failed"})
     EXPECT_EQ(summary.find(bad), std::string::npos) << bad;
   EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
-  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.036 m, 3D ATE 0.17 m, RTE 0.34 %, accel bias
-  // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.030 m, 0.15 m, 0.32 %, 0.029 m/s^2 (its offset walk was
-  // raised to 4e-3 in session 3; with 2e-3 it had 0.049). Bounds ~2.5x the measured ones: a Doppler
+  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.037 m, 3D ATE 0.28 m, RTE 0.50 %, accel bias
+  // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.029 m, 0.16 m, 0.34 %, 0.033 m/s^2. (Before the window's
+  // gauge moved into its prior, session 4: 0.036 m, 0.17 m, 0.34 %; on this short loop the carried
+  // anchor costs height, on the 18 full-length runs of the session-4 note it gains 10-25 %.) Bounds ~2.5x the measured ones: a Doppler
   // sign error, a dropped lever arm or a bias left out of the IMU factor each put the trajectory
   // metres off or the bias at its 0.1-0.3 m/s^2 drift.
   EXPECT_LT(win.rmse_2d, 0.10);
   EXPECT_LT(win.ate_3d, 0.35);
   EXPECT_LT(win.rte_pct, 0.9);
   EXPECT_LT(bias_rms[1], 0.06);
-  // Where the window earns its keep: the accelerometer bias, 0.84x the front end's error here (a
+  // Where the window earns its keep: the accelerometer bias, 0.74x the front end's error here (a
   // window that only echoed the front end would give 1x; one with a broken IMU factor, several x).
   EXPECT_LT(bias_rms[1], 0.92 * bias_rms[0]);
 }

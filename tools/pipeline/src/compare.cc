@@ -52,6 +52,21 @@ void evaluateRow(CompareRow& row, Alignment alignment) {
   }
 }
 
+// `mrio sim` writes FILE.json beside FILE.bag with the true bias history.
+fs::path sidecarOf(const std::string& bag) { return fs::path(bag).replace_extension(".json"); }
+
+void evaluateBias(CompareRow& row) {
+  const fs::path sidecar = sidecarOf(row.bag);
+  if (row.run.states == 0 || !fs::exists(sidecar)) return;
+  const std::optional<TrueBiasHistory> truth = readSimSidecar(sidecar.string());
+  if (!truth) return;  // some other JSON beside the bag
+  try {
+    row.bias = biasErrors((fs::path(row.run_dir) / "bias.csv").string(), *truth, kBiasAfterS);
+  } catch (const std::exception& e) {
+    if (row.eval_error.empty()) row.eval_error = e.what();
+  }
+}
+
 std::string findPlotScript() {
   std::vector<fs::path> candidates;
   if (const char* env = std::getenv("MRIO_PLOT_SCRIPT")) candidates.emplace_back(env);
@@ -102,6 +117,7 @@ std::vector<CompareRow> compareRuns(const CompareRequest& req) {
       run.progress = false;
       row.run = runBag(run);
       evaluateRow(row, req.alignment);
+      evaluateBias(row);
     }
   };
   std::vector<std::thread> threads;
@@ -159,6 +175,14 @@ std::string formatCompareTables(const std::vector<CompareRow>& rows) {
       }
       out += "(no ground truth: closed-loop end error, the start pose taken as the true end pose)\n";
     }
+    if (std::any_of(list.begin(), list.end(), [](const CompareRow* r) { return r->bias.has_value(); })) {
+      out += fmt::format("\n| Method | Accel bias RMS [m/s^2] | Gyro bias RMS [deg/s] |\n|---|---|---|\n");
+      for (const CompareRow* r : list)
+        if (r->bias)
+          out += fmt::format("| {} | {} | {} |\n", r->estimator, num(r->bias->accel_rms, 4),
+                             num(r->bias->gyro_rms * (180.0 / 3.14159265358979323846), 4));
+      out += fmt::format("(against the simulator's true biases, after the first {:.0f} s)\n", kBiasAfterS);
+    }
   }
   return out;
 }
@@ -186,8 +210,7 @@ std::vector<std::string> plotComparison(const std::vector<CompareRow>& rows, con
     for (const CompareRow* r : list) cmd += " " + shellQuote(r->run_dir);
     if (!list.front()->run.ground_truth_path.empty())
       cmd += " --gt " + shellQuote(list.front()->run.ground_truth_path);
-    // `mrio sim` writes FILE.json beside FILE.bag with the true bias history.
-    const fs::path sidecar = fs::path(bag).replace_extension(".json");
+    const fs::path sidecar = sidecarOf(bag);
     if (fs::exists(sidecar)) cmd += " --truth " + shellQuote(sidecar.string());
     cmd += " --title " + shellQuote(bagStem(bag)) + " >/dev/null 2>&1";
     if (std::system(cmd.c_str()) == 0) {

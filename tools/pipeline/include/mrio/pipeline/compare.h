@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "mrio/core/trajectory_metrics.h"
+#include "mrio/pipeline/bias_truth.h"
 #include "mrio/pipeline/run_pipeline.h"
 
 namespace mrio {
@@ -28,12 +29,17 @@ struct CompareRow {
   RunResult run;
   std::optional<TrajectoryErrors> errors;  ///< with ground truth
   std::optional<ClosedLoopError> loop;     ///< always (closed-loop end error)
-  std::string eval_error;                  ///< why errors are missing
+  /// Against the true biases of an `mrio sim` bag (its FILE.json), after the first kBiasAfterS.
+  std::optional<BiasErrors> bias;
+  std::string eval_error;  ///< why errors are missing
 };
+
+/// [s] bias errors are taken after the first minute: the start-up convergence is not the figure.
+constexpr double kBiasAfterS = 60.0;
 
 std::vector<CompareRow> compareRuns(const CompareRequest& request);
 /// One table per bag in the paper's form (2D RMSE, RMSE X, RMSE Y, RMSE yaw) plus 3D ATE, RTE,
-/// closed-loop end error and real-time factor.
+/// closed-loop end error and real-time factor; for simulated bags a second table with the bias errors.
 std::string formatCompareTables(const std::vector<CompareRow>& rows);
 /// Runs tools/plot_run.py (Debian python3-matplotlib) for each bag; returns the PNG paths written
 /// (empty, with a note in `notes`, when Python or matplotlib is missing).
