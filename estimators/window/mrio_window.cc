@@ -1,6 +1,7 @@
 #include "mrio/estimators/window/mrio_window.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -16,6 +17,11 @@ MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
       window_(options, rig),
       known_bin_(rig.radars.size(), 0.0) {
   front_.setRecordSlots(true);
+  batch_ = options.batch;
+  batch_options_ = options;
+  batch_options_.max_iterations = options.batch_max_iterations;
+  batch_options_.max_solve_time_s = options.batch_max_solve_time_s;
+  batch_options_.linear_solver = "sparse_normal_cholesky";
 }
 
 void MrioWindow::addImu(const ImuSample& raw) {
@@ -40,6 +46,33 @@ void MrioWindow::finish() {
   front_.finish();
   collectFrontEnd();
   emitSmoothed(window_.flush());
+  if (batch_) solveBatch();
+}
+
+void MrioWindow::solveBatch() {
+  if (batch_slots_.empty()) return;
+  ScopedTimer timer(stats_, "batch_solve");
+  const auto t0 = std::chrono::steady_clock::now();
+  SlidingWindow all(batch_options_, rig_);
+  std::size_t k = 0;
+  for (BatchSlot& s : batch_slots_) {
+    // The fixed-lag smoother's estimate of the slot is the guess (both lists are in time order).
+    while (k < fixed_lag_states_.size() && fixed_lag_states_[k].t < s.input.t) ++k;
+    if (k < fixed_lag_states_.size() && fixed_lag_states_[k].t == s.input.t) {
+      const NavState& f = fixed_lag_states_[k];
+      s.input.guess.q_wb = f.q_wb;
+      s.input.guess.p_wb = f.p_wb;
+      s.input.guess.v_w = f.v_w;
+      s.input.guess.accel_bias = f.accel_bias;
+      s.input.guess.gyro_bias = f.gyro_bias;
+    }
+    all.addSlot(std::move(s.input), s.imu);
+  }
+  batch_slots_.clear();
+  all.solve();  // robust weights of the compressed Doppler rows refreshed once before the last solve
+  for (SmoothedSlot& s : all.flush()) outputs_.push_back(std::move(s.output));
+  batch_solve_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  stats_.merge(all.stats(), "batch/");
 }
 
 void MrioWindow::collectFrontEnd() {
@@ -96,6 +129,7 @@ void MrioWindow::collectFrontEnd() {
         in.scans.push_back(std::move(ws));
       }
       const NavState front_state = out.state;
+      if (batch_) batch_slots_.push_back({in, imu_since_slot_});
       {
         ScopedTimer timer(stats_, "window_add_slot");
         window_.addSlot(std::move(in), imu_since_slot_);
@@ -125,7 +159,13 @@ NavState MrioWindow::initialGuess(const NavState& fe) const {
 }
 
 void MrioWindow::emitSmoothed(std::vector<SmoothedSlot>&& slots) {
-  for (SmoothedSlot& s : slots) outputs_.push_back(std::move(s.output));
+  for (SmoothedSlot& s : slots) {
+    if (batch_) {
+      fixed_lag_states_.push_back(s.output.state);  // guesses for the batch; the batch is the output
+    } else {
+      outputs_.push_back(std::move(s.output));
+    }
+  }
 }
 
 const RunStats& MrioWindow::stats() const {
@@ -143,6 +183,11 @@ std::vector<std::string> MrioWindow::notes() const {
     char buf[200];
     std::snprintf(buf, sizeof buf, "window: %zu solves, median %.2f ms, p90 %.2f ms, max %.2f ms", t.size(),
                   1e3 * t[t.size() / 2], 1e3 * t[std::min(t.size() - 1, t.size() * 9 / 10)], 1e3 * t.back());
+    notes.emplace_back(buf);
+  }
+  if (batch_solve_s_) {
+    char buf[120];
+    std::snprintf(buf, sizeof buf, "batch: every slot in one problem after the run, %.2f s", *batch_solve_s_);
     notes.emplace_back(buf);
   }
   return notes;

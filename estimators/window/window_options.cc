@@ -25,6 +25,9 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("reintegrate_accel_bias", o.reintegrate_accel_bias);
   v.field("reintegrate_gyro_bias", o.reintegrate_gyro_bias);
   v.field("marginalization_eps", o.marginalization_eps);
+  v.field("batch", o.batch);
+  v.field("batch_max_iterations", o.batch_max_iterations);
+  v.field("batch_max_solve_time_s", o.batch_max_solve_time_s);
 }
 
 std::string WindowOptions::validate() const {
@@ -50,6 +53,8 @@ std::string WindowOptions::validate() const {
   if (!(max_solve_time_s > 0.0)) return "max_solve_time_s must be > 0";
   if (!(reintegrate_accel_bias > 0.0) || !(reintegrate_gyro_bias > 0.0))
     return "reintegrate thresholds must be > 0";
+  if (batch_max_iterations < 1 || !(batch_max_solve_time_s > 0.0))
+    return "batch_max_iterations must be >= 1 and batch_max_solve_time_s > 0";
   if (!(marginalization_eps > 0.0 && marginalization_eps < 1e-3))
     return "marginalization_eps must be in (0, 1e-3)";
   const Stage1Options& s = front_end.stage1;

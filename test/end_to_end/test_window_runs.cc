@@ -32,18 +32,23 @@ double accelBiasRms(const std::string& bias_csv, const std::string& bag, double 
   return e ? e->accel_rms : 1e9;
 }
 
-TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
-  const test::TempDir tmp("mrio_window_e2e");
-  const std::filesystem::path& dir = tmp.path();
+/// The six-radar Pixhawk loop of these tests (seed 3, 65 m), written to dir/loop.bag.
+std::string writeLoopBag(const std::filesystem::path& dir) {
   sim::SimOptions o;
   o.scenario = "tunnel_loop";
   o.seed = 3;
   o.duration_scale = 0.6;
   o.imu = sim::loadNamedImuProfile("pixhawk");
   o.rig = sim::loadSimRig(sim::findConfigFile("rig_six_radar.yaml"));
-  const sim::SimResult sim = sim::simulate(o);
   const std::string bag = (dir / "loop.bag").string();
-  sim::writeOutputs(sim, bag);
+  sim::writeOutputs(sim::simulate(o), bag);
+  return bag;
+}
+
+TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
+  const test::TempDir tmp("mrio_window_e2e");
+  const std::filesystem::path& dir = tmp.path();
+  const std::string bag = writeLoopBag(dir);
 
   CompareRequest req;
   req.bags = {bag};
@@ -81,9 +86,9 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
   // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.037 m, 3D ATE 0.28 m, RTE 0.50 %, accel bias
   // RMS 0.024 m/s^2 after 40 s; mrio-ekf 0.029 m, 0.16 m, 0.34 %, 0.033 m/s^2. (Before the window's
   // gauge moved into its prior, session 4: 0.036 m, 0.17 m, 0.34 %; on this short loop the carried
-  // anchor costs height, on the 18 full-length runs of the session-4 note it gains 10-25 %.) Bounds ~2.5x the measured ones: a Doppler
-  // sign error, a dropped lever arm or a bias left out of the IMU factor each put the trajectory
-  // metres off or the bias at its 0.1-0.3 m/s^2 drift.
+  // anchor costs height, on the 18 full-length runs of the session-4 note it gains 10-25 %.) Bounds ~2.5x the
+  // measured ones: a Doppler sign error, a dropped lever arm or a bias left out of the IMU factor each put
+  // the trajectory metres off or the bias at its 0.1-0.3 m/s^2 drift.
   EXPECT_LT(win.rmse_2d, 0.10);
   EXPECT_LT(win.ate_3d, 0.35);
   EXPECT_LT(win.rte_pct, 0.9);
@@ -91,6 +96,39 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
   // Where the window earns its keep: the accelerometer bias, 0.74x the front end's error here (a
   // window that only echoed the front end would give 1x; one with a broken IMU factor, several x).
   EXPECT_LT(bias_rms[1], 0.92 * bias_rms[0]);
+}
+
+// batch: after the run every slot in one problem, initialised from the fixed-lag smoother. The
+// same loop; measured: 2D 0.038 m, 3D 0.085 m, RTE 0.31 % (fixed lag 0.037 / 0.28 / 0.50). Bounds
+// ~2.5x those: tighter in 3D than the fixed lag's, as the whole run's height is solved at once; and
+// the batch is what trajectory.tum holds (its note and one smoothed state per slot).
+TEST(SimulatedLoop, MrioWindowBatchSmoothsTheWholeRun) {
+  const test::TempDir tmp("mrio_window_batch_e2e");
+  const std::filesystem::path& dir = tmp.path();
+  CompareRequest req;
+  req.bags = {writeLoopBag(dir)};
+  req.estimators = {"mrio-window"};
+  req.out_dir = (dir / "runs").string();
+  req.plots = false;
+  req.config.estimators.mrio_window.batch = true;
+  const std::vector<CompareRow> rows = compareRuns(req);
+  ASSERT_EQ(rows.size(), 1u);
+  const CompareRow& r = rows[0];
+  ASSERT_TRUE(r.run.ok) << r.run.error;
+  ASSERT_TRUE(r.errors.has_value()) << r.eval_error;
+  std::cout << "mrio-window batch: 2D RMSE " << r.errors->rmse_2d << " m, 3D ATE " << r.errors->ate_3d
+            << " m, RTE " << r.errors->rte_pct << " %\n";
+  std::ifstream summary_file(r.run.summary_path);
+  const std::string summary((std::istreambuf_iterator<char>(summary_file)), std::istreambuf_iterator<char>());
+  EXPECT_NE(summary.find("batch: every slot in one problem"), std::string::npos);
+  EXPECT_NE(summary.find("batch/window/solves"), std::string::npos);
+  const Trajectory realtime =
+      readTum((std::filesystem::path(r.run_dir) / "trajectory_realtime.tum").string());
+  const Trajectory smoothed = readTum((std::filesystem::path(r.run_dir) / "trajectory.tum").string());
+  EXPECT_GE(smoothed.size() + 2, realtime.size());
+  EXPECT_LT(r.errors->rmse_2d, 0.10);
+  EXPECT_LT(r.errors->ate_3d, 0.20);
+  EXPECT_LT(r.errors->rte_pct, 0.8);
 }
 
 }  // namespace

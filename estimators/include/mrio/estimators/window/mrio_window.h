@@ -2,7 +2,8 @@
 // `mrio-window` = the MRIO EKF front end + the Ceres sliding-window back end. The front end runs
 // on every measurement and gives the real-time output; every radar slot becomes a window slot
 // initialised from the front end, and each slot leaves the window smoothed (output `smoothed`).
-// Outputs: real-time ones in time order, smoothed ones in time order, interleaved.
+// Outputs: real-time ones in time order, smoothed ones in time order, interleaved (with `batch`,
+// the smoothed ones all at the end).
 #include <optional>
 #include <vector>
 
@@ -41,6 +42,17 @@ class MrioWindow : public EstimatorBase {
   std::vector<BodyImu> imu_since_slot_;          ///< body IMU samples since the newest window slot
   std::optional<NavState> last_front_end_slot_;  ///< the front end's state at the newest window slot
   SlidingWindow window_;
+  /// batch: every slot as it entered the window, and the fixed-lag smoother's states (guesses).
+  struct BatchSlot {
+    SlotInput input;
+    std::vector<BodyImu> imu;
+  };
+  bool batch_ = false;
+  WindowOptions batch_options_;
+  std::vector<BatchSlot> batch_slots_;
+  std::vector<NavState> fixed_lag_states_;
+  std::optional<double> batch_solve_s_;
+  void solveBatch();
   std::vector<double> known_bin_;  ///< Doppler bin seen per radar (0: none yet)
   RunStats filter_stats_;          ///< point rejects, already counted by the front end
   mutable RunStats merged_stats_;
