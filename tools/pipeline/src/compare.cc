@@ -55,11 +55,15 @@ void evaluateRow(CompareRow& row, Alignment alignment) {
 // `mrio sim` writes FILE.json beside FILE.bag with the true bias history.
 fs::path sidecarOf(const std::string& bag) { return fs::path(bag).replace_extension(".json"); }
 
-void evaluateBias(CompareRow& row) {
-  const fs::path sidecar = sidecarOf(row.bag);
-  if (row.run.states == 0 || !fs::exists(sidecar)) return;
-  const std::optional<TrueBiasHistory> truth = readSimSidecar(sidecar.string());
-  if (!truth) return;  // some other JSON beside the bag
+/// The sidecar's true biases, if the bag has one (nullopt too for some other JSON beside it).
+std::optional<TrueBiasHistory> trueBiasesOf(const std::string& bag) {
+  const fs::path sidecar = sidecarOf(bag);
+  if (!fs::exists(sidecar)) return std::nullopt;
+  return readSimSidecar(sidecar.string());
+}
+
+void evaluateBias(CompareRow& row, const std::optional<TrueBiasHistory>& truth) {
+  if (row.run.states == 0 || !truth) return;
   try {
     row.bias = biasErrors((fs::path(row.run_dir) / "bias.csv").string(), *truth, kBiasAfterS);
   } catch (const std::exception& e) {
@@ -100,6 +104,9 @@ std::vector<CompareRow> compareRuns(const CompareRequest& req) {
       row.run_dir = (fs::path(req.out_dir) / bagStem(bag) / est).string();
       rows.push_back(row);
     }
+  // Each bag's sidecar is read once, before the runs; the workers only read the map.
+  std::map<std::string, std::optional<TrueBiasHistory>> truths;
+  for (const std::string& bag : req.bags) truths.emplace(bag, trueBiasesOf(bag));
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const unsigned jobs = std::min<unsigned>(req.jobs > 0 ? static_cast<unsigned>(req.jobs) : hw,
                                            static_cast<unsigned>(std::max<std::size_t>(1, rows.size())));
@@ -117,7 +124,7 @@ std::vector<CompareRow> compareRuns(const CompareRequest& req) {
       run.progress = false;
       row.run = runBag(run);
       evaluateRow(row, req.alignment);
-      evaluateBias(row);
+      evaluateBias(row, truths.at(row.bag));
     }
   };
   std::vector<std::thread> threads;
