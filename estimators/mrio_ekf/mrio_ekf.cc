@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 #include <stdexcept>
 
@@ -115,6 +116,8 @@ void MrioEkf::propagate(const BodyImu& imu) {
   const double dt = toSeconds(imu.t - t_filter_);
   if (!(dt > 0.0)) return;
   if (dt > options_.max_imu_gap_s) stats_.count("imu/gaps_bridged");
+  imu_dt_sum_ += dt;
+  ++imu_steps_;
   // Trapezoidal inputs over the step.
   const Eigen::Vector3d a = last_imu_ ? 0.5 * (imu.accel_b + last_imu_->accel_b) : imu.accel_b;
   const Eigen::Vector3d w = last_imu_ ? 0.5 * (imu.gyro_b + last_imu_->gyro_b) : imu.gyro_b;
@@ -150,6 +153,39 @@ void MrioEkf::addRadarScan(const RadarScan& scan) {
 
 void MrioEkf::finish() {
   if (!slots_.empty()) processSlot();
+  if (initialized() && !heading_note_added_) {
+    notes_.push_back(headingBudgetNote());
+    heading_note_added_ = true;
+  }
+}
+
+std::string MrioEkf::headingBudgetNote() const {
+  // Between standstills nothing observes the yaw-rate bias (the radars' lever arms are too short),
+  // so its uncertainty sets the heading drift. Users can act on it: stop longer or more often.
+  constexpr double kDeg = 180.0 / M_PI;
+  const double seconds = imu_steps_ > 0 ? gyro_calibration_.samples * imu_dt_sum_ / imu_steps_ : 0.0;
+  const Eigen::Vector3d up_b = stage1_.q_wb().conjugate() * Eigen::Vector3d::UnitZ();
+  const Eigen::Matrix3d P_bg = stage1_.covariance().block<3, 3>(BiasAwareEkf::kBg, BiasAwareEkf::kBg);
+  const double filter_sigma = std::sqrt(std::max(0.0, up_b.dot(P_bg * up_b)));
+  char buf[512];
+  if (gyro_calibration_.information <= 0.0) {
+    std::snprintf(buf, sizeof(buf),
+                  "heading: no standstill gyro calibration in this run; the yaw-rate bias is known only to "
+                  "%.4f deg/s (filter, 1 sigma), ~%.2f deg of heading per minute of driving. Start with "
+                  "the robot standing still for a few seconds.",
+                  filter_sigma * kDeg, filter_sigma * kDeg * 60.0);
+  } else {
+    const double data_sigma = 1.0 / std::sqrt(gyro_calibration_.information);
+    std::snprintf(
+        buf, sizeof(buf),
+        "heading: gyro calibrated on %.1f s of standstill (%d stop%s); those samples bound the yaw-rate bias "
+        "to %.4f deg/s (1 sigma; filter at the end: %.4f), ~%.2f deg of heading per minute of "
+        "driving. Heading error shrinks as 1/sqrt(standstill time): stop longer or more often "
+        "for less.",
+        seconds, gyro_calibration_.standstills, gyro_calibration_.standstills == 1 ? "" : "s",
+        data_sigma * kDeg, filter_sigma * kDeg, data_sigma * kDeg * 60.0);
+  }
+  return buf;
 }
 
 std::optional<double> MrioEkf::silentRadarSigma(const std::vector<SlotScan>& scans,
@@ -185,6 +221,14 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
   rate_slots_.release(t, [&](const RateSlot& r) {
     const bool taken = stage1_.updateGatedZeroRate(r.gyro_sum / r.count, r.count, r.sample_sigma);
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
+    if (taken) {
+      const double sigma = r.sample_sigma > 0.0 ? r.sample_sigma : options_.stage1.zero_rate_sigma;
+      if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > 1.0)
+        ++gyro_calibration_.standstills;
+      gyro_calibration_.last_t = t;
+      gyro_calibration_.samples += r.count;
+      gyro_calibration_.information += r.count / (sigma * sigma);
+    }
     all_taken = all_taken && taken;
   });
   return all_taken;

@@ -359,6 +359,45 @@ TEST(MrioEkf, InitialisesWhileMovingWhenThereIsNoStandstill) {
   EXPECT_NEAR(r.outputs.back().state.v_b.x(), 0.5, 0.03);
 }
 
+// The run summary says how well standstills calibrated the yaw-rate bias: 6 s at rest, then the
+// circle. The calibrated time is the standstill after initialisation (0.5 s) less its trimmed edges
+// (0.8 s settle, 0.6 s lookahead): ~4 s. At 200 Hz with 2e-4 rad/s/sqrt(Hz) the per-sample scatter is
+// 2.83e-3 rad/s, so ~800 samples bound the bias to ~1e-4 rad/s = 0.0057 deg/s. A note that counted
+// the wrong samples (all standstill IMU samples, or slots instead of samples) or forgot the square
+// root misses the 30 % band. Without a standstill the note must say there was no calibration.
+double numberAfter(const std::string& text, const std::string& key) {
+  const std::size_t at = text.find(key);
+  if (at == std::string::npos) return std::nan("");
+  return std::stod(text.substr(at + key.size()));
+}
+
+TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {
+  CircleRun run;
+  run.t_static = 6.0;
+  run.end = 20.0;
+  SimOptions so;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult r = runEstimator("3d", run, so, rig, 6.0);
+  ASSERT_FALSE(r.notes.empty());
+  const std::string& note = r.notes.back();
+  std::cout << note << "\n";
+  ASSERT_EQ(note.rfind("heading: gyro calibrated on ", 0), 0u) << note;
+  const double seconds = numberAfter(note, "calibrated on ");
+  EXPECT_GT(seconds, 3.0) << note;
+  EXPECT_LT(seconds, 5.5) << note;
+  EXPECT_NE(note.find("(1 stop)"), std::string::npos) << note;
+  const double sample_sigma = so.gyro_noise * std::sqrt(200.0);
+  const double expected_deg_s = sample_sigma / std::sqrt(seconds * 200.0) / kDeg;
+  EXPECT_NEAR(numberAfter(note, "yaw-rate bias to "), expected_deg_s, 0.3 * expected_deg_s) << note;
+
+  CircleRun moving;
+  moving.t_static = -10.0;
+  moving.end = 10.0;
+  const RunResult m = runEstimator("3d", moving, so, rig, -1.0);
+  ASSERT_FALSE(m.notes.empty());
+  EXPECT_EQ(m.notes.back().rfind("heading: no standstill gyro calibration", 0), 0u) << m.notes.back();
+}
+
 // A skid-steer robot turning on the spot: 3 s at rest, 10 s at 0.3 rad/s about its body origin
 // (2.85 rad in all), 3 s at rest. The body origin does not move, so the radar's lever-arm-compensated
 // Doppler says zero velocity and the IMU is quiet (constant rate); the robot is nevertheless not

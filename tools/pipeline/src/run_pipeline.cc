@@ -227,6 +227,7 @@ RunResult runBag(const RunRequest& req) {
     const std::string reader_stats = statsJson(reader ? reader->stats() : empty);
     const std::string est_stats = statsJson(estimator ? estimator->stats() : empty);
     std::vector<std::string> est_notes = estimator ? estimator->notes() : std::vector<std::string>{};
+    result.estimator_notes = est_notes;
     const double per_scan_us =
         result.scans ? 1e6 * result.estimator_s / static_cast<double>(result.scans) : 0.0;
     sum << fmt::format(

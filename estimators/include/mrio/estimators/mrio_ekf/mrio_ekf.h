@@ -5,6 +5,7 @@
 //       -> Stage II (pose EKF, 2d or 3d) with asynchronous radar-velocity and yaw updates
 // Standstills are detected from the data and used for initialisation, zero-velocity updates
 // and gyro-bias calibration.
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
@@ -150,6 +151,19 @@ class MrioEkf : public EstimatorBase {
   std::optional<double> ahrs_static_yaw_;
   bool record_slots_ = false;
   std::vector<SlotRecord> slot_records_;
+  // Standstill gyro calibration taken so far: samples and their information (sum n / sigma^2).
+  struct GyroCalibration {
+    std::int64_t samples = 0;
+    double information = 0.0;  ///< [1/(rad/s)^2]
+    int standstills = 0;       ///< separate stops (> 1 s apart) that contributed
+    Timestamp last_t = 0;
+  };
+  GyroCalibration gyro_calibration_;
+  double imu_dt_sum_ = 0.0;  ///< [s] propagated, for the mean IMU period
+  std::int64_t imu_steps_ = 0;
+  bool heading_note_added_ = false;
+  /// Run-summary note: how well standstills calibrated the yaw-rate bias, and what it costs in heading.
+  std::string headingBudgetNote() const;
 };
 
 }  // namespace mrio

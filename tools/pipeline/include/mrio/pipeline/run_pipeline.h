@@ -1,6 +1,7 @@
 #pragma once
 // One estimator over one bag: the loop shared by `mrio run`, `mrio compare` and `mrio demo`.
 #include <string>
+#include <vector>
 
 #include "mrio/pipeline/run_config.h"
 
@@ -26,6 +27,7 @@ struct RunResult {
   double estimator_s = 0.0;  ///< of which inside the estimator
   std::int64_t states = 0;
   std::int64_t scans = 0;
+  std::vector<std::string> estimator_notes;  ///< initialisation used, calibration quality, warnings
   double realTimeFactor() const { return loop_s > 0.0 ? data_duration_s / loop_s : 0.0; }
   double estimatorRealTimeFactor() const { return estimator_s > 0.0 ? data_duration_s / estimator_s : 0.0; }
 };
