@@ -28,6 +28,9 @@ struct RadarScan {
   Timestamp t = 0;   ///< measurement time (drivers add the configured radar time offset)
   int radar_id = 0;  ///< index into Rig::radars
   std::vector<RadarPoint> points;
+  /// False when the source carried no intensity (SNR) field: point intensities are then 0, not a
+  /// measurement, and intensity gates must not apply.
+  bool has_intensity = true;
 };
 
 /// One barometer reading (static air pressure, as sensor_msgs/FluidPressure carries it).
