@@ -95,7 +95,7 @@ std::string EgoVelocityOptions::validate() const {
 }
 
 std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vector<RadarPoint>& points,
-                                     RunStats* stats) {
+                                     RunStats* stats, bool has_intensity) {
   std::vector<RadarPoint> kept;
   kept.reserve(points.size());
   const RadarFilter& f = radar.filter;
@@ -120,7 +120,7 @@ std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vec
       reject(RejectReason::kDopplerRange);
       continue;
     }
-    if (p.intensity < f.min_intensity) {
+    if (has_intensity && p.intensity < f.min_intensity) {
       reject(RejectReason::kIntensity);
       continue;
     }
@@ -164,7 +164,7 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, Ru
     // Doppler of a static target: v_d = -d_b . (v_b(t_scan) + omega x p_br), with
     // v_b(t_scan) = v_b(t_ref) + offset; everything but v_b(t_ref) moves to the measurement side.
     const Eigen::Vector3d known_velocity_b = entry.omega_b.cross(radar.T_br.p) + entry.velocity_offset_b;
-    const std::vector<RadarPoint> points = filterPoints(radar, scan->points, stats);
+    const std::vector<RadarPoint> points = filterPoints(radar, scan->points, stats, scan->has_intensity);
     const double bin = quantizationOf(scan->radar_id, points);
     if (stats && bin > 0.0) stats->count("ego_velocity/quantized_scans");
     char& zero_seen = zero_bin_seen_[static_cast<std::size_t>(scan->radar_id)];

@@ -643,6 +643,13 @@ void EkfRio::finish() {
       stats_.count("ekf_rio/dropped_at_end");
     }
   }
+  if (const std::int64_t n = stats_.counter("ekf_rio/scans_without_intensity"); n > 0)
+    notes_.push_back(std::to_string(n) +
+                     " radar scans carried no intensity field: the min_db gate was not applied to them");
+  if (initialized_ && stats_.counter("ekf_rio/radar_updates") == 0)
+    notes_.push_back(
+        "warning: no radar update was taken in the whole run; the filter ran on the IMU alone "
+        "(see reject/ekf_rio_gates and ekf_rio/radar_gated in the stats)");
   if (options_.estimate_extrinsics && initialized_) {
     // The online calibration's result against the rig's extrinsic: what a user would copy back.
     for (std::size_t i = 0; i < radars_.size(); ++i) {

@@ -167,14 +167,18 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
   gated_.points.clear();
   const double az_max = options_.azimuth_thresh_deg * M_PI / 180.0;
   const double el_max = options_.elevation_thresh_deg * M_PI / 180.0;
+  // Without an intensity field there is nothing to gate on (the decoder fills in 0, which would
+  // fail min_db for every point and leave the filter on the IMU alone).
+  const bool gate_intensity = scan.has_intensity;
+  if (!gate_intensity && stats) stats->count("ekf_rio/scans_without_intensity");
   for (const RadarPoint& p : scan.points) {
     if (!p.p_r.allFinite() || !std::isfinite(p.doppler)) continue;
     const double r = p.p_r.norm();
     const double az = std::atan2(p.p_r.y(), p.p_r.x());
     const double el = std::atan2(p.p_r.z(), std::hypot(p.p_r.x(), p.p_r.y()));
-    if (r > options_.min_dist && r < options_.max_dist && p.intensity > options_.min_db &&
-        std::abs(az) < az_max && std::abs(el) < el_max && p.p_r.z() > options_.filter_min_z &&
-        p.p_r.z() < options_.filter_max_z) {
+    if (r > options_.min_dist && r < options_.max_dist &&
+        (!gate_intensity || p.intensity > options_.min_db) && std::abs(az) < az_max &&
+        std::abs(el) < el_max && p.p_r.z() > options_.filter_min_z && p.p_r.z() < options_.filter_max_z) {
       RadarPoint q = p;
       q.doppler *= options_.doppler_correction_factor;
       gated_.points.push_back(q);

@@ -53,6 +53,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.field("zero_rate_sigma_min", o.zero_rate_sigma_min);
   v.field("silent_radar_min_radars", o.silent_radar_min_radars);
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
+  v.field("dynamic_init_max_sigma", o.dynamic_init_max_sigma);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
   v.field("output_imu_rate", o.output_imu_rate);
 }
@@ -64,6 +65,7 @@ std::string MrioEkfOptions::validate() const {
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
   if (!(dynamic_init_gyro_bias_sigma > 0.0)) return "dynamic_init_gyro_bias_sigma must be > 0";
+  if (!(dynamic_init_max_sigma > 0.0)) return "dynamic_init_max_sigma must be > 0";
   if (!(standstill_rate_settle_s >= 0.0 && standstill_rate_lookahead_s >= 0.0))
     return "standstill_rate_settle_s and standstill_rate_lookahead_s must be >= 0";
   if (silent_radar_min_radars < 0) return "silent_radar_min_radars must be >= 0";
@@ -270,6 +272,13 @@ void MrioEkf::processSlot() {
     verdict = Verdict::kNone;
     stats_.count("radar/moving_verdict_rejected");
   }
+  // Before initialisation there is no filter to judge it by: a solution too uncertain to start a
+  // moving filter (ghosts and people around a robot at rest) has no vote either.
+  if (verdict == Verdict::kMoving && !initialized() &&
+      !(ego.cov.diagonal().maxCoeff() < options_.dynamic_init_max_sigma * options_.dynamic_init_max_sigma)) {
+    verdict = Verdict::kNone;
+    stats_.count("radar/uncertain_moving_verdict_ignored");
+  }
   standstill_.addRadar(t_slot, verdict);
 
   if (!initialized()) {
@@ -376,11 +385,18 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
         last_imu_->has_orientation ? level(last_imu_->q_wb) : attitudeFromGravity(standstill_.meanAccel());
     initializeAt(t, q, Eigen::Vector3d::Zero(), standstill_.meanGyro(), options_.stage1.init_gyro_bias_sigma,
                  how.str());
+    // The window's mean is the first gyro calibration (the zero-rate slots only start after it).
+    const double sigma = std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min);
+    if (standstill_.windowSamples() > 0 && sigma > 0.0) {
+      gyro_calibration_ = {standstill_.windowSamples(), standstill_.windowSamples() / (sigma * sigma), 1, t};
+    }
     return;
   }
   if (!radar) return;
+  const double max_var = options_.dynamic_init_max_sigma * options_.dynamic_init_max_sigma;
   if (radar->status != EgoVelocityResult::Status::kOk ||
-      radar->v_b.norm() <= options_.standstill.moving_speed) {
+      radar->v_b.norm() <= options_.standstill.moving_speed ||
+      !(radar->cov.diagonal().maxCoeff() < max_var)) {
     moving_candidate_.reset();
     return;
   }

@@ -114,7 +114,7 @@ void MrioWindow::collectFrontEnd() {
         const Eigen::Matrix3d R_br = radar.T_br.R();
         double& bin = known_bin_[static_cast<std::size_t>(scan.radar_id)];
         bin = detectDopplerBin(scan.points, bin);
-        for (const RadarPoint& p : filterPoints(radar, scan.points, &filter_stats_)) {
+        for (const RadarPoint& p : filterPoints(radar, scan.points, &filter_stats_, scan.has_intensity)) {
           const double range = p.p_r.norm();
           if (!(range > 0.0)) continue;
           const Eigen::Vector3d d = p.p_r / range;  // radar frame, x boresight

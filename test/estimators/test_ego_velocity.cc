@@ -318,6 +318,21 @@ TEST(EgoVelocity, ZBandIsInTheBodyFrame) {
   EXPECT_EQ(stats.counter("reject/z_band"), 1);
 }
 
+// A cloud without an intensity field reads intensity 0: a min_intensity threshold would reject every
+// point, so it applies only where the source had the field.
+TEST(EgoVelocity, IntensityThresholdOnlyWhereTheSourceHadIntensity) {
+  RadarExtrinsic r = radar("front", 0.0, 0.0, 0.0, {0.3, 0.0, 0.1});
+  r.filter.min_intensity = 3.0;
+  RadarPoint a;
+  a.p_r = {3.0, 0.0, 0.2};
+  a.intensity = 0.0;
+  RunStats stats;
+  EXPECT_TRUE(filterPoints(r, {a}, &stats).empty());
+  EXPECT_EQ(stats.counter("reject/intensity"), 1);
+  EXPECT_EQ(filterPoints(r, {a}, &stats, /*has_intensity=*/false).size(), 1u);
+  EXPECT_EQ(stats.counter("reject/intensity"), 1);
+}
+
 // Degenerate geometry: every point on one line of sight (rank 1), or all points in the radar's
 // horizontal plane (vertical velocity unobservable, rank 2): kDegenerate, not a made-up velocity.
 TEST(EgoVelocity, DegenerateGeometryIsReported) {

@@ -238,6 +238,30 @@ TEST(EkfRioFrontend, ZeroVelocityAndGates) {
   EXPECT_EQ(r.status, RioRadarVelocity::Status::kTooFewPoints);
 }
 
+// A source without an intensity field (the decoder fills in 0): the min_db gate would reject every
+// point and leave the filter on the IMU alone, so it is skipped; the geometric gates still apply.
+TEST(EkfRioFrontend, NoIntensityFieldSkipsOnlyTheIntensityGate) {
+  std::mt19937 rng(7);
+  EkfRioRadarOptions o;
+  RioRadarFrontend fe(o);
+  const Vec3 v(0.8, 0.1, 0.0);
+  RadarScan s = syntheticScan(v, rng, 40, 0.01);
+  const int n_geometric = fe.estimate(s, nullptr).n_valid;  // intensity 20: the geometric gates only
+  ASSERT_GT(n_geometric, 10);
+  for (RadarPoint& p : s.points) p.intensity = 0.0;
+  RadarPoint behind;
+  behind.p_r = Vec3(-3.0, 0.0, 0.0);
+  s.points.push_back(behind);
+  EXPECT_EQ(fe.estimate(s, nullptr).n_valid, 0);  // with the flag at its default: all too weak
+  s.has_intensity = false;
+  RunStats stats;
+  const RioRadarVelocity r = fe.estimate(s, &stats);
+  EXPECT_EQ(r.n_valid, n_geometric);  // the point behind the radar is still out
+  ASSERT_EQ(r.status, RioRadarVelocity::Status::kOk);
+  EXPECT_LT((r.v_r - v).norm(), 0.05);
+  EXPECT_EQ(stats.counter("ekf_rio/scans_without_intensity"), 1);
+}
+
 // ---- synthetic run ----------------------------------------------------------------------------
 
 // Handheld-like 3D motion: static for t_static, then smooth translation and rotation about every

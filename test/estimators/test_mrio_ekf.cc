@@ -114,6 +114,8 @@ struct SimOptions {
   /// [s] the slot starting here reports the Doppler of ghost_v_b (a ghost-dominated frame; < 0: none)
   double ghost_at = -1.0;
   Vec3 ghost_v_b = Vec3(-1.6, 0.0, 0.0);
+  /// [s] until then every scan also holds 4 ghost / person points with random Doppler (+-2 m/s)
+  double ghosts_until = -1.0;
   std::uint32_t seed = 5;
 };
 
@@ -184,6 +186,14 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         p.p_r = p_r;
         p.doppler = -(p_r / range).dot(v_r) + so.doppler_sigma * n01(rng);
         if (std::abs(p.doppler) < so.clutter_gate) continue;
+        p.intensity = 20.0;
+        e.scan.points.push_back(p);
+      }
+      std::uniform_real_distribution<double> u(-1.0, 1.0);
+      for (int g = 0; t < so.ghosts_until && g < 4; ++g) {
+        RadarPoint p;
+        p.p_r = Vec3(3.0 + 2.0 * u(rng), 2.0 * u(rng), 0.5 * u(rng));
+        p.doppler = 2.0 * u(rng);
         p.intensity = 20.0;
         e.scan.points.push_back(p);
       }
@@ -360,11 +370,11 @@ TEST(MrioEkf, InitialisesWhileMovingWhenThereIsNoStandstill) {
 }
 
 // The run summary says how well standstills calibrated the yaw-rate bias: 6 s at rest, then the
-// circle. The calibrated time is the standstill after initialisation (0.5 s) less its trimmed edges
-// (0.8 s settle, 0.6 s lookahead): ~4 s. At 200 Hz with 2e-4 rad/s/sqrt(Hz) the per-sample scatter is
-// 2.83e-3 rad/s, so ~800 samples bound the bias to ~1e-4 rad/s = 0.0057 deg/s. A note that counted
-// the wrong samples (all standstill IMU samples, or slots instead of samples) or forgot the square
-// root misses the 30 % band. Without a standstill the note must say there was no calibration.
+// circle. The calibrated time is the initialisation window (0.4 s) plus the standstill after it less
+// its trimmed edges (0.8 s settle, 0.6 s lookahead): ~4.5 s. At 200 Hz with 2e-4 rad/s/sqrt(Hz) the
+// per-sample scatter is 2.83e-3 rad/s, so ~800 samples bound the bias to ~1e-4 rad/s = 0.0057 deg/s. A note
+// that counted the wrong samples (all standstill IMU samples, or slots instead of samples) or forgot the
+// square root misses the 30 % band. Without a standstill the note must say there was no calibration.
 double numberAfter(const std::string& text, const std::string& key) {
   const std::size_t at = text.find(key);
   if (at == std::string::npos) return std::nan("");
@@ -396,6 +406,33 @@ TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {
   const RunResult m = runEstimator("3d", moving, so, rig, -1.0);
   ASSERT_FALSE(m.notes.empty());
   EXPECT_EQ(m.notes.back().rfind("heading: no standstill gyro calibration", 0), 0u) << m.notes.back();
+}
+
+// A short standstill (1.5 s) with static clutter removal: the radars of the robot at rest report
+// only ghosts and people (4 points of random Doppler per scan). Their least-squares velocities read
+// metres per second with sigmas of metres per second, and two in a row agree within those sigmas.
+// They must neither start a moving filter nor veto the standstill: the filter initialises on the
+// standstill and ends within 0.1 m (measured 0.05 m: 0.4 s of gyro calibration). Started on the
+// ghosts (dynamic_init_max_sigma set out of the way), it starts at metres per second in a random
+// direction and its gyro bias learns the difference: measured 1.8 m off at the end.
+TEST(MrioEkf, GhostsAroundARobotAtRestDoNotStartAMovingFilter) {
+  CircleRun run;
+  run.t_static = 1.5;
+  run.end = 20.0;
+  SimOptions so;
+  so.clutter_gate = 0.0625;
+  so.ghosts_until = 1.5;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult r = runEstimator("3d", run, so, rig, 1.5);
+  ASSERT_FALSE(r.notes.empty());
+  EXPECT_NE(r.notes.front().find("on a standstill"), std::string::npos) << r.notes.front();
+  EXPECT_LT(r.final_error_2d, 0.1);
+  MrioEkfOptions trusting;
+  trusting.dynamic_init_max_sigma = 1e9;
+  const RunResult t = runEstimator("3d", run, so, rig, 1.5, trusting);
+  std::cout << "ghosts at rest: final 2D error " << r.final_error_2d << " m; started on the ghosts "
+            << t.final_error_2d << " m (" << t.notes.front() << ")\n";
+  EXPECT_GT(t.final_error_2d, 5.0 * r.final_error_2d);
 }
 
 // A skid-steer robot turning on the spot: 3 s at rest, 10 s at 0.3 rad/s about its body origin

@@ -87,9 +87,10 @@ enum class RejectReason {
 const char* toString(RejectReason reason);
 
 /// Applies one radar's RadarFilter. Keeps points that pass; counts the others in `stats`
-/// under "reject/<reason>".
+/// under "reject/<reason>". Without `has_intensity` (the source had no intensity field) the
+/// intensity threshold does not apply.
 std::vector<RadarPoint> filterPoints(const RadarExtrinsic& radar, const std::vector<RadarPoint>& points,
-                                     RunStats* stats);
+                                     RunStats* stats, bool has_intensity = true);
 
 struct EgoVelocityResult {
   enum class Status { kOk, kStatic, kTooFewPoints, kDegenerate };

@@ -57,8 +57,12 @@ struct MrioEkfOptions {
   /// the filter coasts on the IMU through a pivot (0.3 m/s and 0.5 m in 8 s on simulated slopes).
   int silent_radar_min_radars = 3;
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
-  double max_imu_gap_s = 0.1;                  ///< longer gaps are reported and bridged with one step
-  bool output_imu_rate = false;                ///< also output a state at every IMU sample
+  /// [m/s] a radar velocity starts a moving filter only if each axis' sigma is below this: a robot at
+  /// rest whose scans hold only ghosts and people yields metres-per-second solutions with sigmas of
+  /// metres per second, and two of those agree with each other within their covariances.
+  double dynamic_init_max_sigma = 0.25;
+  double max_imu_gap_s = 0.1;    ///< longer gaps are reported and bridged with one step
+  bool output_imu_rate = false;  ///< also output a state at every IMU sample
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, MrioEkfOptions& o);
