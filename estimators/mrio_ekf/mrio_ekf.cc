@@ -54,6 +54,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.field("silent_radar_min_radars", o.silent_radar_min_radars);
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
   v.field("dynamic_init_max_sigma", o.dynamic_init_max_sigma);
+  v.field("ahrs_max_tilt_error_deg", o.ahrs_max_tilt_error_deg);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
   v.field("output_imu_rate", o.output_imu_rate);
 }
@@ -66,6 +67,7 @@ std::string MrioEkfOptions::validate() const {
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
   if (!(dynamic_init_gyro_bias_sigma > 0.0)) return "dynamic_init_gyro_bias_sigma must be > 0";
   if (!(dynamic_init_max_sigma > 0.0)) return "dynamic_init_max_sigma must be > 0";
+  if (!(ahrs_max_tilt_error_deg > 0.0)) return "ahrs_max_tilt_error_deg must be > 0";
   if (!(standstill_rate_settle_s >= 0.0 && standstill_rate_lookahead_s >= 0.0))
     return "standstill_rate_settle_s and standstill_rate_lookahead_s must be >= 0";
   if (silent_radar_min_radars < 0) return "silent_radar_min_radars must be >= 0";
@@ -89,7 +91,8 @@ MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
 }
 
 void MrioEkf::addImu(const ImuSample& raw) {
-  const BodyImu imu = imu_frontend_.toBody(raw);
+  BodyImu imu = imu_frontend_.toBody(raw);
+  if (!ahrs_trusted_) imu.has_orientation = false;
   if (last_imu_ && imu.t <= last_imu_->t) {
     stats_.count("imu/out_of_order_dropped");
     return;
@@ -225,7 +228,7 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     if (taken) {
       const double sigma = r.sample_sigma > 0.0 ? r.sample_sigma : options_.stage1.zero_rate_sigma;
-      if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > 1.0)
+      if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > 2.5)
         ++gyro_calibration_.standstills;
       gyro_calibration_.last_t = t;
       gyro_calibration_.samples += r.count;
@@ -381,10 +384,12 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
     std::ostringstream how;
     how << "initialised at t=" << formatTime(t) << " on a standstill detected in the data (IMU quiet "
         << standstill_.windowSamples() << " samples, radar not moving); gyro bias from its mean";
+    const std::string ahrs_note = checkAhrsAgainstGravity(t);
     const Eigen::Quaterniond q =
         last_imu_->has_orientation ? level(last_imu_->q_wb) : attitudeFromGravity(standstill_.meanAccel());
     initializeAt(t, q, Eigen::Vector3d::Zero(), standstill_.meanGyro(), options_.stage1.init_gyro_bias_sigma,
                  how.str());
+    if (!ahrs_note.empty()) notes_.push_back(ahrs_note);
     // The window's mean is the first gyro calibration (the zero-rate slots only start after it).
     const double sigma = std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min);
     if (standstill_.windowSamples() > 0 && sigma > 0.0) {
@@ -433,6 +438,23 @@ void MrioEkf::initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Ei
   t_filter_ = t;
   notes_.push_back(how);
   stats_.count("init/time_ns", t);
+}
+
+std::string MrioEkf::checkAhrsAgainstGravity(Timestamp t) {
+  if (!last_imu_ || !last_imu_->has_orientation) return "";
+  const Eigen::Vector3d up_gravity_b = standstill_.meanAccel().normalized();
+  const Eigen::Vector3d up_ahrs_b = last_imu_->q_wb.conjugate() * Eigen::Vector3d::UnitZ();
+  const double error_deg = std::acos(std::clamp(up_gravity_b.dot(up_ahrs_b), -1.0, 1.0)) * 180.0 / M_PI;
+  if (!(error_deg > options_.ahrs_max_tilt_error_deg)) return "";
+  ahrs_trusted_ = false;
+  last_imu_->has_orientation = false;
+  char buf[320];
+  std::snprintf(buf, sizeof(buf),
+                "IMU orientation not used: at the standstill at t=%s its tilt differs from the gravity "
+                "direction by %.1f deg (ahrs_max_tilt_error_deg %.1f); roll and pitch come from the gyro "
+                "and gravity instead",
+                formatTime(t).c_str(), error_deg, options_.ahrs_max_tilt_error_deg);
+  return buf;
 }
 
 double MrioEkf::headingMeasurement() const {

@@ -103,7 +103,7 @@ void MrioWindow::collectFrontEnd() {
         continue;
       }
       in.imu = *at_slot;
-      if (in.imu.has_orientation) in.ahrs_q_wb = in.imu.q_wb;
+      if (in.imu.has_orientation && front_.ahrsTrusted()) in.ahrs_q_wb = in.imu.q_wb;
       for (std::size_t k = 0; k < rec.scans.size(); ++k) {
         const RadarScan& scan = rec.scans[k];
         const RadarExtrinsic& radar = rig_.radars[static_cast<std::size_t>(scan.radar_id)];

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <random>
 #include <stdexcept>
@@ -116,6 +117,8 @@ struct SimOptions {
   Vec3 ghost_v_b = Vec3(-1.6, 0.0, 0.0);
   /// [s] until then every scan also holds 4 ghost / person points with random Doppler (+-2 m/s)
   double ghosts_until = -1.0;
+  /// Every IMU sample reports this orientation q_wi (a driver's constant; unset: none reported)
+  std::optional<Eigen::Quaterniond> reported_q_wi;
   std::uint32_t seed = 5;
 };
 
@@ -160,6 +163,10 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
     e.imu.t = e.t;
     e.imu.accel_i = R_bi.transpose() * f_imu_b + so.accel_bias_i + noise3(so.accel_noise / std::sqrt(dt));
     e.imu.gyro_i = R_bi.transpose() * w + so.gyro_bias_i + noise3(so.gyro_noise / std::sqrt(dt));
+    if (so.reported_q_wi) {
+      e.imu.has_orientation = true;
+      e.imu.q_wi = *so.reported_q_wi;
+    }
     events.push_back(e);
   }
   for (int k = 0; 0.1 * k + 0.05 <= run.duration(); ++k) {
@@ -433,6 +440,39 @@ TEST(MrioEkf, GhostsAroundARobotAtRestDoNotStartAMovingFilter) {
   std::cout << "ghosts at rest: final 2D error " << r.final_error_2d << " m; started on the ghosts "
             << t.final_error_2d << " m (" << t.notes.front() << ")\n";
   EXPECT_GT(t.final_error_2d, 5.0 * r.final_error_2d);
+}
+
+// An IMU that reports a constant orientation with zero covariance (a driver filling in a default)
+// is checked against gravity at the initial standstill. The robot drives on a level floor, so
+// identity (IMU upright, as mounted here) has the right tilt and is kept; 10 deg of roll contradicts
+// gravity by 10 deg, beyond ahrs_max_tilt_error_deg (5), and is dropped with a note. Dropped, the
+// run ends where the run without any orientation ends (within 2 cm); taken, the false tilt puts
+// 1.7 m/s^2 of gravity into the horizontal: measured 9.2 m off after the 27 s circle.
+TEST(MrioEkf, AnOrientationThatContradictsGravityIsNotUsed) {
+  CircleRun run;
+  run.end = 30.0;
+  SimOptions so;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult none = runEstimator("3d", run, so, rig, 3.0);
+  so.reported_q_wi = Eigen::Quaterniond::Identity();
+  const RunResult level = runEstimator("3d", run, so, rig, 3.0);
+  so.reported_q_wi = Eigen::Quaterniond(Eigen::AngleAxisd(10.0 * kDeg, Vec3::UnitX()));
+  const RunResult tilted = runEstimator("3d", run, so, rig, 3.0);
+  MrioEkfOptions trusting;
+  trusting.ahrs_max_tilt_error_deg = 90.0;
+  const RunResult trusted = runEstimator("3d", run, so, rig, 3.0, trusting);
+  const auto dropped = [](const RunResult& r) {
+    return std::any_of(r.notes.begin(), r.notes.end(),
+                       [](const std::string& n) { return n.rfind("IMU orientation not used", 0) == 0; });
+  };
+  std::cout << "final 2D error: no orientation " << none.final_error_2d << " m, level "
+            << level.final_error_2d << ", 10 deg off and dropped " << tilted.final_error_2d
+            << ", 10 deg off and used " << trusted.final_error_2d << " (z " << trusted.final_error_z << ")\n";
+  EXPECT_FALSE(dropped(level));
+  EXPECT_TRUE(dropped(tilted));
+  EXPECT_FALSE(dropped(trusted));
+  EXPECT_NEAR(tilted.final_error_2d, none.final_error_2d, 0.02);
+  EXPECT_GT(trusted.final_error_2d, 1.0);
 }
 
 // A skid-steer robot turning on the spot: 3 s at rest, 10 s at 0.3 rad/s about its body origin

@@ -61,6 +61,9 @@ struct MrioEkfOptions {
   /// rest whose scans hold only ghosts and people yields metres-per-second solutions with sigmas of
   /// metres per second, and two of those agree with each other within their covariances.
   double dynamic_init_max_sigma = 0.25;
+  /// [deg] the IMU's orientation is dropped for the run when its tilt differs from the gravity
+  /// direction by more than this at the initial standstill (AHRS specs: ~0.5-1 deg)
+  double ahrs_max_tilt_error_deg = 5.0;
   double max_imu_gap_s = 0.1;    ///< longer gaps are reported and bridged with one step
   bool output_imu_rate = false;  ///< also output a state at every IMU sample
   std::string validate() const;
@@ -77,6 +80,9 @@ class MrioEkf : public EstimatorBase {
 
   bool initialized() const { return stage1_.initialized(); }
   const BiasAwareEkf& stage1() const { return stage1_; }
+  /// False once the IMU's own orientation disagreed with gravity at the initial standstill (then it
+  /// is not used: e.g. a driver that fills in identity with zero covariance).
+  bool ahrsTrusted() const { return ahrs_trusted_; }
   /// Current state (valid once initialised).
   NavState currentState() const;
 
@@ -108,6 +114,9 @@ class MrioEkf : public EstimatorBase {
   void propagate(const BodyImu& imu);
   Eigen::Quaterniond outputAttitude() const;
   double headingMeasurement() const;
+  /// At the initial standstill: drops the IMU's orientation for the run if it contradicts gravity;
+  /// returns the note saying so (empty when it is kept).
+  std::string checkAhrsAgainstGravity(Timestamp t);
 
   MrioEkfOptions options_;
   Rig rig_;
@@ -159,13 +168,14 @@ class MrioEkf : public EstimatorBase {
   struct GyroCalibration {
     std::int64_t samples = 0;
     double information = 0.0;  ///< [1/(rad/s)^2]
-    int standstills = 0;       ///< separate stops (> 1 s apart) that contributed
+    int standstills = 0;       ///< separate stops that contributed (updates > 2.5 s apart)
     Timestamp last_t = 0;
   };
   GyroCalibration gyro_calibration_;
   double imu_dt_sum_ = 0.0;  ///< [s] propagated, for the mean IMU period
   std::int64_t imu_steps_ = 0;
   bool heading_note_added_ = false;
+  bool ahrs_trusted_ = true;
   /// Run-summary note: how well standstills calibrated the yaw-rate bias, and what it costs in heading.
   std::string headingBudgetNote() const;
 };
