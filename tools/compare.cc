@@ -40,6 +40,9 @@ void registerCompareCommand(CLI::App& app) {
         args->estimators.empty() ? availableEstimators() : CLI::detail::split(args->estimators, ',');
     if (!args->config.empty()) req.config = loadRunConfig(args->config);
     req.ground_truth_topic = args->gt_topic;
+    req.ground_truth_option =
+        "pass --gt-topic with one of them, or --gt-topic '' for none (or set input.ground_truth_topic in "
+        "the --config file)";
     const auto align = parseAlignment(args->align);
     if (!align) throw CLI::ValidationError("--align", "must be origin, se2 or se3");
     req.alignment = *align;
@@ -52,9 +55,22 @@ void registerCompareCommand(CLI::App& app) {
       for (const std::string& png : plotComparison(rows, args->out, &notes)) fmt::print("plot: {}\n", png);
       for (const std::string& n : notes) fmt::print(stderr, "{}\n", n);
     }
-    fmt::print("runs in {}/<bag>/<estimator>/ (summary.json, trajectory.tum, ...)\n", args->out);
-    for (const CompareRow& r : rows)
-      if (!r.run.ok) std::exit(1);
+    fmt::print("runs in <bag folder>/<estimator>/ (summary.json, trajectory.tum, ...):\n");
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      if (i == 0 || rows[i].bag_dir != rows[i - 1].bag_dir)
+        fmt::print("  {} -> {}/\n", rows[i].bag, rows[i].bag_dir);
+    // Everything is written first; then every failed row is named, and the exit status says so.
+    int failed = 0;
+    for (const CompareRow& r : rows) {
+      const std::string why = rowFailure(r);
+      if (why.empty()) continue;
+      fmt::print(stderr, "mrio compare: FAILED {} on {} ({}): {}\n", r.estimator, r.bag, r.run_dir, why);
+      ++failed;
+    }
+    if (failed > 0) {
+      fmt::print(stderr, "mrio compare: {} of {} runs failed\n", failed, rows.size());
+      std::exit(1);
+    }
   });
 }
 

@@ -43,6 +43,7 @@ void registerRunCommand(CLI::App& app) {
           "{:.4f} s ({:.0f}x)\n",
           r.data_duration_s, r.scans, r.states, r.loop_s, r.realTimeFactor(), r.estimator_s,
           r.estimatorRealTimeFactor());
+      for (const std::string& note : r.input_warnings) fmt::print("  {}\n", note);
       for (const std::string& note : r.estimator_notes) fmt::print("  {}\n", note);
       fmt::print("  outputs in {} (summary: {})\n", req.out_dir, r.summary_path);
     }

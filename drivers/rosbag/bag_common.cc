@@ -113,21 +113,24 @@ CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg) {
 sensor_msgs::PointCloud2::ConstPtr firstCloud(rosbag::Bag& bag, const std::string& path,
                                               const std::string& topic) {
   rosbag::View view(bag, rosbag::TopicQuery(topic));
+  sensor_msgs::PointCloud2::ConstPtr first;
   for (const rosbag::MessageInstance& m : view) {
     sensor_msgs::PointCloud2::ConstPtr msg;
     try {
       msg = m.instantiate<sensor_msgs::PointCloud2>();
     } catch (const std::exception& e) {
       throw std::runtime_error(
-          fmt::format("bag {}: topic {}: cannot deserialize the first message: {}", path, topic, e.what()));
+          fmt::format("bag {}: topic {}: cannot deserialize the message at record time {}: {}", path, topic,
+                      formatTime(fromRosTime(m.getTime())), e.what()));
     }
     if (!msg) {
       throw std::runtime_error(
           fmt::format("bag {}: topic {}: type {} is not {}", path, topic, m.getDataType(), kCloudType));
     }
-    return msg;
+    if (!msg->fields.empty() || static_cast<std::uint64_t>(msg->width) * msg->height > 0) return msg;
+    if (!first) first = msg;
   }
-  return nullptr;
+  return first;
 }
 
 }  // namespace mrio::detail

@@ -24,6 +24,7 @@ inline constexpr const char* kPoseStampedType = "geometry_msgs/PoseStamped";
 inline constexpr const char* kOdometryType = "nav_msgs/Odometry";
 inline constexpr const char* kTfType = "tf2_msgs/TFMessage";
 inline constexpr const char* kTfStaticTopic = "/tf_static";
+inline constexpr const char* kTfTopic = "/tf";
 
 inline Timestamp fromRosTime(const ros::Time& t) { return fromSecNsec(t.sec, t.nsec); }
 
@@ -53,8 +54,10 @@ std::optional<RawHeader> readLeadingHeader(const rosbag::MessageInstance& m);
 /// Borrows `msg.data`: the buffer lives as long as `msg`.
 CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg);
 
-/// The first message on `topic` (null when there is none). Throws naming the file and topic
-/// when it does not deserialize as a PointCloud2.
+/// The first message on `topic` that has fields or points: drivers publish empty scans with no
+/// fields, which say nothing about the layout. The first message when none has any; null when
+/// the topic is empty. Throws naming the file and topic when a message does not deserialize as a
+/// PointCloud2.
 sensor_msgs::PointCloud2::ConstPtr firstCloud(rosbag::Bag& bag, const std::string& path,
                                               const std::string& topic);
 

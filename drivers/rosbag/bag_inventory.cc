@@ -5,9 +5,11 @@
 #include <rosbag/view.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include <algorithm>
 #include <cmath>
 #include <deque>
 #include <map>
+#include <optional>
 #include <set>
 #include <stdexcept>
 
@@ -83,6 +85,79 @@ const BagTopicInfo* discoverSingle(const BagInventory& inv, const std::set<std::
                                        option));
 }
 
+// The transform of a tf message; nullopt when its quaternion is zero or not finite.
+std::optional<StaticTransform> toTransform(const geometry_msgs::TransformStamped& tr) {
+  StaticTransform st;
+  st.parent = stripSlash(tr.header.frame_id);
+  st.child = stripSlash(tr.child_frame_id);
+  const auto& q = tr.transform.rotation;
+  const auto& p = tr.transform.translation;
+  const Eigen::Quaterniond quat(q.w, q.x, q.y, q.z);
+  if (!(quat.norm() > 1e-9) || !std::isfinite(quat.norm())) return std::nullopt;
+  st.T_parent_child.q = quat.normalized();
+  st.T_parent_child.p = {p.x, p.y, p.z};
+  return st;
+}
+
+bool links(const std::vector<StaticTransform>& edges, const std::string& a, const std::string& b) {
+  return std::any_of(edges.begin(), edges.end(), [&](const StaticTransform& e) {
+    return (e.parent == a && e.child == b) || (e.parent == b && e.child == a);
+  });
+}
+
+// The first transform of each /tf pair /tf_static lacks, over the first kTfFallbackSeconds of /tf
+// (bags whose recorder put the static transforms on /tf, e.g. tf1's static_transform_publisher).
+void readTfFallback(rosbag::Bag& bag, BagInventory* inv) {
+  rosbag::View all(bag, rosbag::TopicQuery(detail::kTfTopic));
+  if (all.size() == 0) return;
+  const ros::Time begin = all.getBeginTime();
+  const ros::Time end = begin + ros::Duration(kTfFallbackSeconds);
+  rosbag::View view(bag, rosbag::TopicQuery(detail::kTfTopic), begin, end);
+  for (const rosbag::MessageInstance& m : view) {
+    tf2_msgs::TFMessage::ConstPtr msg = m.instantiate<tf2_msgs::TFMessage>();
+    if (!msg) continue;
+    for (const auto& tr : msg->transforms) {
+      std::optional<StaticTransform> st = toTransform(tr);
+      if (!st || st->parent == st->child) continue;  // an invalid one: a later one of the pair may do
+      if (links(inv->tf_static, st->parent, st->child) || links(inv->tf_fallback, st->parent, st->child))
+        continue;
+      inv->tf_fallback.push_back(*st);
+    }
+  }
+}
+
+// Breadth-first search over `edges` (each usable both ways: T_child_parent = T_parent_child^-1).
+std::optional<Pose3> chain(const std::vector<const std::vector<StaticTransform>*>& edge_sets,
+                           const std::string& from, const std::string& to) {
+  std::map<std::string, std::vector<std::pair<std::string, Pose3>>> edges;
+  for (const std::vector<StaticTransform>* set : edge_sets) {
+    for (const StaticTransform& st : *set) {
+      edges[st.parent].emplace_back(st.child, st.T_parent_child);
+      edges[st.child].emplace_back(st.parent, st.T_parent_child.inverse());
+    }
+  }
+  std::map<std::string, Pose3> T_from;  // T_from[n] = pose of n in `from`
+  T_from[from] = Pose3{};
+  std::deque<std::string> queue{from};
+  while (!queue.empty()) {
+    const std::string node = queue.front();
+    queue.pop_front();
+    const Pose3 T_node = T_from.at(node);
+    if (node == to) return T_node;
+    for (const auto& [next, T_node_next] : edges[node]) {
+      if (T_from.count(next)) continue;
+      T_from[next] = T_node * T_node_next;
+      queue.push_back(next);
+    }
+  }
+  return std::nullopt;
+}
+
+bool hasFrame(const std::vector<StaticTransform>& edges, const std::string& frame) {
+  return std::any_of(edges.begin(), edges.end(),
+                     [&](const StaticTransform& e) { return e.parent == frame || e.child == frame; });
+}
+
 }  // namespace
 
 const BagTopicInfo* BagInventory::find(const std::string& topic) const {
@@ -124,29 +199,25 @@ BagInventory inspectBag(const std::string& path) {
         tf2_msgs::TFMessage::ConstPtr msg = m.instantiate<tf2_msgs::TFMessage>();
         if (!msg) continue;
         for (const auto& tr : msg->transforms) {
-          StaticTransform st;
-          st.parent = stripSlash(tr.header.frame_id);
-          st.child = stripSlash(tr.child_frame_id);
-          const auto& q = tr.transform.rotation;
-          const auto& p = tr.transform.translation;
-          Eigen::Quaterniond quat(q.w, q.x, q.y, q.z);
-          if (!(quat.norm() > 1e-9) || !std::isfinite(quat.norm())) {
+          std::optional<StaticTransform> st = toTransform(tr);
+          if (!st) {
             throw std::runtime_error(fmt::format("bag {}: {}: transform {} -> {} has an invalid quaternion",
-                                                 path, detail::kTfStaticTopic, st.parent, st.child));
+                                                 path, detail::kTfStaticTopic, stripSlash(tr.header.frame_id),
+                                                 stripSlash(tr.child_frame_id)));
           }
-          st.T_parent_child.q = quat.normalized();
-          st.T_parent_child.p = {p.x, p.y, p.z};
           bool replaced = false;
           for (StaticTransform& old : inv.tf_static) {
-            if (old.parent == st.parent && old.child == st.child) {
-              old = st;
+            if (old.parent == st->parent && old.child == st->child) {
+              old = *st;
               replaced = true;
             }
           }
-          if (!replaced) inv.tf_static.push_back(st);
+          if (!replaced) inv.tf_static.push_back(*st);
         }
       }
     }
+    auto dyn = types.find(detail::kTfTopic);
+    if (dyn != types.end() && dyn->second == detail::kTfType) readTfFallback(*bag, &inv);
   } catch (const ros::Exception& e) {
     throw std::runtime_error(fmt::format("bag {}: cannot read: {}", path, e.what()));
   }
@@ -154,31 +225,37 @@ BagInventory inspectBag(const std::string& path) {
 }
 
 std::optional<Pose3> lookupStatic(const BagInventory& inventory, const std::string& body_frame,
-                                  const std::string& frame) {
+                                  const std::string& frame, bool* from_tf) {
   const std::string from = stripSlash(body_frame);
   const std::string to = stripSlash(frame);
+  if (from_tf) *from_tf = false;
   if (from == to) return Pose3{};
-  // Undirected graph: each edge usable both ways (T_child_parent = T_parent_child^-1).
-  std::map<std::string, std::vector<std::pair<std::string, Pose3>>> edges;
-  for (const StaticTransform& st : inventory.tf_static) {
-    edges[st.parent].emplace_back(st.child, st.T_parent_child);
-    edges[st.child].emplace_back(st.parent, st.T_parent_child.inverse());
+  if (auto T = chain({&inventory.tf_static}, from, to)) return T;
+  if (inventory.tf_fallback.empty()) return std::nullopt;
+  auto T = chain({&inventory.tf_static, &inventory.tf_fallback}, from, to);
+  if (T && from_tf) *from_tf = true;
+  return T;
+}
+
+std::string unlinkedFrameHint(const BagInventory& inventory, const std::string& body_frame,
+                              const std::string& frame) {
+  const std::string body = stripSlash(body_frame);
+  const std::string other = stripSlash(frame);
+  auto known = [&](const std::string& f) {
+    return hasFrame(inventory.tf_static, f) || hasFrame(inventory.tf_fallback, f);
+  };
+  const std::string where = inventory.tf_fallback.empty() ? "/tf_static" : "/tf_static or /tf";
+  if (!known(body)) {
+    std::set<std::string> frames;
+    for (const StaticTransform& st : inventory.tf_static) frames.insert({st.parent, st.child});
+    return fmt::format(
+        "; the body frame '{}' appears nowhere in {} (frames in /tf_static: {}); set body_frame: in the "
+        "config to the robot's body frame",
+        body, where, frames.empty() ? "none" : fmt::format("{}", fmt::join(frames, ", ")));
   }
-  std::map<std::string, Pose3> T_from;  // T_from[n] = pose of n in `from`
-  T_from[from] = Pose3{};
-  std::deque<std::string> queue{from};
-  while (!queue.empty()) {
-    const std::string node = queue.front();
-    queue.pop_front();
-    const Pose3 T_node = T_from.at(node);
-    if (node == to) return T_node;
-    for (const auto& [next, T_node_next] : edges[node]) {
-      if (T_from.count(next)) continue;
-      T_from[next] = T_node * T_node_next;
-      queue.push_back(next);
-    }
-  }
-  return std::nullopt;
+  if (other.empty()) return "; the messages have an empty frame_id";
+  if (!known(other)) return fmt::format("; frame '{}' appears nowhere in {}", other, where);
+  return fmt::format("; '{}' and '{}' are in {} trees that no transform connects", body, other, where);
 }
 
 BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config,
@@ -218,6 +295,11 @@ BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config
         continue;
       }
       const detail::CloudBuffer buffer = detail::cloudBufferOf(*cloud);
+      if (buffer.fields.empty()) {
+        note(fmt::format("skipped cloud topic {}: all its {} clouds are empty, with no fields", t->topic,
+                         t->message_count));
+        continue;
+      }
       if (!detail::findDopplerField(buffer.fields, "")) {
         note(fmt::format("skipped cloud topic {}: no Doppler field ({}) among its fields ({})", t->topic,
                          fmt::join(detail::defaultDopplerFields(), ", "),
@@ -277,6 +359,15 @@ BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config
 
   if (!config.pressure_topic.empty())
     requireTopic(inventory, config.pressure_topic, {kFluidPressureType}, "pressure");
+
+  if (!inventory.tf_fallback.empty()) {
+    std::vector<std::string> pairs;
+    for (const StaticTransform& st : inventory.tf_fallback) pairs.push_back(st.parent + " -> " + st.child);
+    note(fmt::format(
+        "tf: {} transform(s) not on /tf_static taken from /tf for frames /tf_static does not link, the first "
+        "of each pair (within {} s of the first /tf message), assumed static: {}",
+        pairs.size(), kTfFallbackSeconds, fmt::join(pairs, ", ")));
+  }
 
   if (config.ground_truth_topic == "auto") {
     const BagTopicInfo* gt = discoverSingle(inventory, {kPoseStampedType, kOdometryType}, "ground-truth",

@@ -1,5 +1,6 @@
-// BagReader: streams a bag in record-time order through a bounded reorder buffer that
-// releases messages in header-time order.
+// BagReader: streams a bag in record-time order through a reorder buffer that releases messages
+// in header-time order. Each topic's record delay (record time - header time) is measured as it
+// goes, so a topic recorded late holds the others back instead of being dropped as late.
 #include "mrio/drivers/bag_reader.h"
 
 #include <fmt/format.h>
@@ -12,6 +13,7 @@
 #include <std_msgs/Header.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -56,6 +58,47 @@ enum class Role { kImu, kRadar, kTrigger, kGroundTruth, kPressure };
 struct Route {
   Role role;
   int radar = -1;
+  // The previous message's header, to drop exact duplicates (a message written twice).
+  bool has_last = false;
+  Timestamp last_stamp = 0;
+  std::uint32_t last_seq = 0;
+};
+
+// Record delays remembered per topic: their maximum bounds the header times still to come. A
+// window of messages (not all of them) so that one badly stamped message is forgotten soon.
+constexpr std::size_t kDelayHistory = 32;
+
+struct TopicState {
+  std::vector<Route> routes;
+  std::uint64_t count = 0;  // messages on the topic in the bag
+  std::uint64_t read = 0;
+  // False for triggered clouds: their time comes from the trigger topic, whose delay bounds them.
+  bool bounds = true;
+  std::array<Timestamp, kDelayHistory> delays{};
+  std::size_t n_delays = 0;
+  std::size_t next_delay = 0;
+  Timestamp delay = 0;  // max of `delays`
+
+  bool exhausted() const { return read >= count; }
+  void observe(Timestamp d) {
+    if (n_delays < kDelayHistory) ++n_delays;
+    const Timestamp evicted = delays[next_delay];
+    delays[next_delay] = d;
+    next_delay = (next_delay + 1) % kDelayHistory;
+    if (n_delays == 1 || d >= delay) {
+      delay = d;
+    } else if (evicted == delay && n_delays == kDelayHistory) {
+      delay = *std::max_element(delays.begin(), delays.end());
+    }
+  }
+};
+
+// A source of released messages, for the late-drop report.
+struct Source {
+  std::string key;          // "imu", "radar0"
+  std::string topic;        // the bag topic
+  std::string passed;       // the counter of messages passed on ("radar0/scans")
+  std::string delay_topic;  // the topic whose record delay orders it (a trigger topic for some)
 };
 
 }  // namespace
@@ -64,18 +107,24 @@ struct BagReader::Impl {
   std::string path;
   BagInputConfig config;
   Timestamp window = 0;
+  Timestamp max_spread = 0;  // of record delays across topics
   Timestamp pair_window = 0;
   detail::BagPtr bag;
   std::unique_ptr<rosbag::View> view;
   rosbag::View::iterator it;
   bool exhausted = false;
   Timestamp record_now = std::numeric_limits<Timestamp>::min();
+  Timestamp record_msg = 0;                                // record time of the message being read
+  Timestamp safe = std::numeric_limits<Timestamp>::min();  // header time up to which all is read
 
-  std::map<std::string, std::vector<Route>> routes;
+  std::map<std::string, TopicState> topics;
+  std::vector<TopicState*> bounding;  // topics whose delay bounds the header times to come
+  TopicState* current = nullptr;      // topic of the message being read
   std::vector<RadarState> radars;
+  std::map<std::string, Source> sources;
 
   std::vector<HeapKey> heap;
-  std::map<std::uint64_t, Slot> slots;  // ids grow with record time: begin() entered first
+  std::map<std::uint64_t, Slot> slots;  // by id (ids grow with record time)
   std::uint64_t next_id = 0;
   std::size_t peak = 0;
 
@@ -85,6 +134,44 @@ struct BagReader::Impl {
   RunStats stats;
 
   std::string where(const std::string& topic) const { return fmt::format("bag {}: topic {}", path, topic); }
+
+  // The message being read will be ordered at header time `t`.
+  void observe(Timestamp t) { current->observe(record_msg - t); }
+
+  // True (and counted under `key`) when the header repeats the previous message's of the route.
+  bool duplicate(Route& route, const std::string& key, const std_msgs::Header& h) {
+    const Timestamp stamp = fromRosTime(h.stamp);
+    // Stamp 0 with seq 0 says nothing about the message: never a duplicate.
+    const bool dup =
+        route.has_last && stamp == route.last_stamp && h.seq == route.last_seq && !(stamp == 0 && h.seq == 0);
+    route.has_last = true;
+    route.last_stamp = stamp;
+    route.last_seq = h.seq;
+    if (dup) stats.count(key + "/duplicates_dropped");
+    return dup;
+  }
+
+  // The header time up to which every bounding topic has been read: a topic still to come
+  // continues at about record_now - its delay, less what the window allows for.
+  // A topic whose delay exceeds the least one by more than max_spread (a sensor on another clock)
+  // would hold the others back without end: its messages beyond the spread are late instead.
+  void updateSafe() {
+    Timestamp least = std::numeric_limits<Timestamp>::max();
+    Timestamp most = std::numeric_limits<Timestamp>::min();
+    for (const TopicState* topic : bounding) {
+      if (topic->exhausted()) continue;
+      least = std::min(least, topic->delay);
+      most = std::max(most, topic->delay);
+    }
+    safe = least > most ? std::numeric_limits<Timestamp>::max()
+                        : record_now - std::min(most, least + max_spread) - window;
+  }
+
+  Timestamp leastDelay() const {
+    Timestamp least = std::numeric_limits<Timestamp>::max();
+    for (const TopicState* topic : bounding) least = std::min(least, topic->delay);
+    return least;
+  }
 
   Slot& push(Timestamp t) {
     const std::uint64_t id = next_id++;
@@ -130,9 +217,12 @@ struct BagReader::Impl {
     }
   }
 
-  void onTrigger(int radar, const std_msgs::Header& h) {
+  void onTrigger(Route& route, const std_msgs::Header& h) {
+    const int radar = route.radar;
     RadarState& r = radars[static_cast<std::size_t>(radar)];
     const Timestamp stamp = fromRosTime(h.stamp) + config.radars[static_cast<std::size_t>(radar)].time_offset;
+    observe(stamp);
+    if (duplicate(route, r.key + "/trigger", h)) return;
     auto w = r.waiting_scans.find(h.seq);
     if (w != r.waiting_scans.end()) {
       RadarScan scan = std::move(w->second.scan);
@@ -162,13 +252,15 @@ struct BagReader::Impl {
     expireScans(r, false);
   }
 
-  void readImu(const rosbag::MessageInstance& m) {
+  void readImu(const rosbag::MessageInstance& m, Route& route) {
     sensor_msgs::Imu::ConstPtr msg = m.instantiate<sensor_msgs::Imu>();
     if (!msg)
       throw std::runtime_error(
           fmt::format("{}: type {} is not {}", where(m.getTopic()), m.getDataType(), detail::kImuType));
     ImuSample s;
     s.t = fromRosTime(msg->header.stamp);
+    observe(s.t);
+    if (duplicate(route, "imu", msg->header)) return;
     s.accel_i = {msg->linear_acceleration.x, msg->linear_acceleration.y, msg->linear_acceleration.z};
     s.gyro_i = {msg->angular_velocity.x, msg->angular_velocity.y, msg->angular_velocity.z};
     if (!s.accel_i.allFinite() || !s.gyro_i.allFinite()) {
@@ -185,7 +277,8 @@ struct BagReader::Impl {
     push(s.t, s);
   }
 
-  void readCloud(const rosbag::MessageInstance& m, int radar) {
+  void readCloud(const rosbag::MessageInstance& m, Route& route) {
+    const int radar = route.radar;
     sensor_msgs::PointCloud2::ConstPtr msg = m.instantiate<sensor_msgs::PointCloud2>();
     if (!msg)
       throw std::runtime_error(
@@ -193,6 +286,8 @@ struct BagReader::Impl {
     const RadarTopicConfig& rc = config.radars[static_cast<std::size_t>(radar)];
     const bool triggered = !rc.trigger_topic.empty();
     const Timestamp stamp = fromRosTime(msg->header.stamp);
+    if (!triggered) observe(stamp + rc.time_offset);
+    if (duplicate(route, radars[static_cast<std::size_t>(radar)].key, msg->header)) return;
     std::string when = "t=" + formatTime(stamp);
     if (triggered) when += fmt::format(" (seq {}, record time {})", msg->header.seq, formatTime(record_now));
     detail::DecodedCloud decoded = detail::decodePointCloud(
@@ -203,6 +298,7 @@ struct BagReader::Impl {
     scan.t = stamp + rc.time_offset;  // replaced by the trigger's time when triggered
     scan.radar_id = radar;
     scan.points = std::move(decoded.points);
+    scan.has_intensity = decoded.has_intensity;
     if (triggered) {
       onScan(radar, msg->header.seq, std::move(scan));
     } else {
@@ -211,13 +307,15 @@ struct BagReader::Impl {
     }
   }
 
-  void readPressure(const rosbag::MessageInstance& m) {
+  void readPressure(const rosbag::MessageInstance& m, Route& route) {
     sensor_msgs::FluidPressure::ConstPtr msg = m.instantiate<sensor_msgs::FluidPressure>();
     if (!msg)
       throw std::runtime_error(fmt::format("{}: type {} is not {}", where(m.getTopic()), m.getDataType(),
                                            detail::kFluidPressureType));
     PressureSample s;
     s.t = fromRosTime(msg->header.stamp);
+    observe(s.t);
+    if (duplicate(route, "pressure", msg->header)) return;
     s.pressure_pa = msg->fluid_pressure;
     s.variance_pa2 = msg->variance;
     // A barometer that reports nonsense is broken, not noisy: stop, naming the message.
@@ -233,21 +331,22 @@ struct BagReader::Impl {
     push(s.t, s);
   }
 
-  void readGroundTruth(const rosbag::MessageInstance& m) {
+  void readGroundTruth(const rosbag::MessageInstance& m, Route& route) {
     StampedPose pose;
     const geometry_msgs::Pose* p = nullptr;
+    const std_msgs::Header* header = nullptr;
     geometry_msgs::PoseStamped::ConstPtr ps;
     nav_msgs::Odometry::ConstPtr odom;
     if (m.getDataType() == detail::kOdometryType) {
       odom = m.instantiate<nav_msgs::Odometry>();
       if (odom) {
-        pose.t = fromRosTime(odom->header.stamp);
+        header = &odom->header;
         p = &odom->pose.pose;
       }
     } else {
       ps = m.instantiate<geometry_msgs::PoseStamped>();
       if (ps) {
-        pose.t = fromRosTime(ps->header.stamp);
+        header = &ps->header;
         p = &ps->pose;
       }
     }
@@ -255,6 +354,9 @@ struct BagReader::Impl {
       throw std::runtime_error(fmt::format("{}: type {} is not {} or {}", where(m.getTopic()),
                                            m.getDataType(), detail::kPoseStampedType, detail::kOdometryType));
     }
+    pose.t = fromRosTime(header->stamp);
+    observe(pose.t);
+    if (duplicate(route, "ground_truth", *header)) return;
     const Eigen::Quaterniond q(p->orientation.w, p->orientation.x, p->orientation.y, p->orientation.z);
     pose.T_wb.p = {p->position.x, p->position.y, p->position.z};
     if (!(q.norm() > 1e-6) || !std::isfinite(q.norm()) || !pose.T_wb.p.allFinite()) {
@@ -275,22 +377,25 @@ struct BagReader::Impl {
     try {
       const rosbag::MessageInstance& m = *it;
       topic = m.getTopic();
-      record_now = std::max(record_now, fromRosTime(m.getTime()));
-      auto r = routes.find(topic);
-      if (r != routes.end()) {
-        for (const Route& route : r->second) {
+      record_msg = fromRosTime(m.getTime());
+      record_now = std::max(record_now, record_msg);
+      auto r = topics.find(topic);
+      if (r != topics.end()) {
+        current = &r->second;
+        ++current->read;
+        for (Route& route : current->routes) {
           switch (route.role) {
             case Role::kImu:
-              readImu(m);
+              readImu(m, route);
               break;
             case Role::kRadar:
-              readCloud(m, route.radar);
+              readCloud(m, route);
               break;
             case Role::kGroundTruth:
-              readGroundTruth(m);
+              readGroundTruth(m, route);
               break;
             case Role::kPressure:
-              readPressure(m);
+              readPressure(m, route);
               break;
             case Role::kTrigger: {
               std_msgs::Header::ConstPtr h = m.instantiate<std_msgs::Header>();
@@ -298,13 +403,14 @@ struct BagReader::Impl {
                 throw std::runtime_error(
                     fmt::format("{}: type {} is not {}", where(topic), m.getDataType(), detail::kHeaderType));
               }
-              onTrigger(route.radar, *h);
+              onTrigger(route, *h);
               break;
             }
           }
         }
       }
       ++it;
+      updateSafe();
     } catch (const ros::Exception& e) {
       throw std::runtime_error(fmt::format("{}: cannot read the message at record time {}: {}",
                                            topic.empty() ? "bag " + path : where(topic),
@@ -333,6 +439,7 @@ struct BagReader::Impl {
     // Disorder beyond the window: dropping keeps the promised order.
     if (any_emitted && t < last_emitted) {
       stats.count(source + "/late_dropped");
+      failIfMostlyLate(sources.at(source));
       return false;
     }
     if (scan) {
@@ -347,10 +454,41 @@ struct BagReader::Impl {
     return true;
   }
 
+  std::string lateText(const Source& src, std::int64_t dropped, std::int64_t total) const {
+    return fmt::format(
+        "{}: {} of {} messages ({:.1f}%) were dropped as late ({}/late_dropped): their header stamps "
+        "were behind messages already passed on, by more than input.reorder_window_s = {} s allows for "
+        "changes in the topic's record delay (record time - header stamp: now {:.3f} s on {}, the least "
+        "of the topics read {:.3f} s); raise input.reorder_window_s to keep them",
+        where(src.topic), dropped, total, 100.0 * static_cast<double>(dropped) / static_cast<double>(total),
+        src.key, config.reorder_window_s, toSeconds(topics.at(src.delay_topic).delay), src.delay_topic,
+        toSeconds(leastDelay()));
+  }
+
+  // A topic that loses most of its messages makes the run meaningless: stop, saying why.
+  void failIfMostlyLate(const Source& src) const {
+    const std::int64_t dropped = stats.counter(src.key + "/late_dropped");
+    const std::int64_t total = dropped + stats.counter(src.passed);
+    if (dropped >= kLateDropFailMin && static_cast<double>(dropped) > kLateDropFailFraction * total)
+      throw std::runtime_error(lateText(src, dropped, total));
+  }
+
+  std::vector<std::string> notes() const {
+    std::vector<std::string> out;
+    for (const auto& [key, src] : sources) {
+      const std::int64_t dropped = stats.counter(key + "/late_dropped");
+      const std::int64_t total = dropped + stats.counter(src.passed);
+      if (dropped > 0 && static_cast<double>(dropped) > kLateDropWarnFraction * total)
+        out.push_back("warning: " + lateText(src, dropped, total));
+    }
+    return out;
+  }
+
   bool next(BagMessage* out) {
     for (;;) {
       if (!heap.empty()) {
-        const bool overdue = exhausted || record_now - slots.begin()->second.entered >= window;
+        // Released once every topic has been read past its header time (or the bag is done).
+        const bool overdue = exhausted || heap.front().t <= safe;
         if (overdue) {
           const HeapKey top = heap.front();
           auto s = slots.find(top.id);
@@ -399,6 +537,7 @@ BagReader::BagReader(const std::string& path, const BagInputConfig& config)
   }
   im.window = fromSeconds(config.reorder_window_s);
   im.pair_window = std::max(im.window, fromSeconds(1.0));
+  im.max_spread = std::max(im.window, fromSeconds(kMaxRecordDelaySpreadSeconds));
   im.bag = detail::openBagForReading(path);
 
   std::map<std::string, std::string> types;
@@ -416,9 +555,12 @@ BagReader::BagReader(const std::string& path, const BagInputConfig& config)
     if (!allowed.count(t->second)) {
       throw std::runtime_error(fmt::format("bag {}: {} topic {} is {}", path, role, topic, t->second));
     }
-    im.routes[topic].push_back(route);
+    im.topics[topic].routes.push_back(route);
   };
-  if (!config.imu_topic.empty()) add(config.imu_topic, {detail::kImuType}, "imu", {Role::kImu});
+  if (!config.imu_topic.empty()) {
+    add(config.imu_topic, {detail::kImuType}, "imu", {Role::kImu});
+    im.sources["imu"] = {"imu", config.imu_topic, "imu", config.imu_topic};
+  }
   for (std::size_t i = 0; i < config.radars.size(); ++i) {
     const RadarTopicConfig& rc = config.radars[i];
     RadarState state;
@@ -430,6 +572,8 @@ BagReader::BagReader(const std::string& path, const BagInputConfig& config)
       im.stats.count(state.key + "/unpaired_scans", 0);
       im.stats.count(state.key + "/unpaired_triggers", 0);
     }
+    im.sources[state.key] = {state.key, rc.topic, state.key + "/scans",
+                             rc.trigger_topic.empty() ? rc.topic : rc.trigger_topic};
     im.radars.push_back(state);
     add(rc.topic, {detail::kCloudType}, state.key, {Role::kRadar, static_cast<int>(i)});
     if (!rc.trigger_topic.empty()) {
@@ -440,16 +584,42 @@ BagReader::BagReader(const std::string& path, const BagInputConfig& config)
   if (!config.ground_truth_topic.empty()) {
     add(config.ground_truth_topic, {detail::kPoseStampedType, detail::kOdometryType}, "ground-truth",
         {Role::kGroundTruth});
+    im.sources["ground_truth"] = {"ground_truth", config.ground_truth_topic, "ground_truth",
+                                  config.ground_truth_topic};
   }
-  if (!config.pressure_topic.empty())
+  if (!config.pressure_topic.empty()) {
     add(config.pressure_topic, {detail::kFluidPressureType}, "pressure", {Role::kPressure});
+    im.sources["pressure"] = {"pressure", config.pressure_topic, "pressure", config.pressure_topic};
+  }
   if (!config.imu_topic.empty()) im.stats.count("imu", 0);
   if (!config.pressure_topic.empty()) im.stats.count("pressure", 0);
   if (!config.ground_truth_topic.empty()) im.stats.count("ground_truth", 0);
 
   std::vector<std::string> topics;
-  for (const auto& [topic, r] : im.routes) topics.push_back(topic);
   try {
+    for (auto& [topic, state] : im.topics) {
+      topics.push_back(topic);
+      // Triggered clouds (stamp 0) are bounded by their trigger topic.
+      state.bounds = std::any_of(state.routes.begin(), state.routes.end(), [&](const Route& r) {
+        return r.role != Role::kRadar ||
+               config.radars[static_cast<std::size_t>(r.radar)].trigger_topic.empty();
+      });
+      rosbag::View view(*im.bag, rosbag::TopicQuery(topic));
+      state.count = view.size();
+      if (!state.bounds) continue;
+      im.bounding.push_back(&state);
+      // The first message's delay: a topic recorded late holds the others back from the start.
+      auto first = view.begin();
+      if (first == view.end()) continue;
+      const std::optional<detail::RawHeader> h = detail::readLeadingHeader(*first);
+      if (!h) continue;
+      for (const Route& r : state.routes) {
+        const Timestamp offset = r.role == Role::kRadar || r.role == Role::kTrigger
+                                     ? config.radars[static_cast<std::size_t>(r.radar)].time_offset
+                                     : 0;
+        state.observe(fromRosTime(first->getTime()) - (h->stamp + offset));
+      }
+    }
     im.view = std::make_unique<rosbag::View>(*im.bag, rosbag::TopicQuery(topics));
     im.it = im.view->begin();
   } catch (const ros::Exception& e) {
@@ -462,6 +632,8 @@ BagReader::~BagReader() = default;
 bool BagReader::next(BagMessage* message) { return impl_->next(message); }
 
 const RunStats& BagReader::stats() const { return impl_->stats; }
+
+std::vector<std::string> BagReader::notes() const { return impl_->notes(); }
 
 double BagReader::durationSeconds() const {
   return impl_->any_emitted ? toSeconds(impl_->last_emitted - impl_->first_emitted) : 0.0;

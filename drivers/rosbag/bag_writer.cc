@@ -65,6 +65,10 @@ struct BagWriter::Impl {
   detail::BagPtr bag;
   int tf_static_publishers = 0;
 
+  tf2_msgs::TFMessage tfMessage(const char* what, Timestamp stamp,
+                                const std::vector<std::pair<std::string, std::string>>& parent_child,
+                                const std::vector<Pose3>& T_parent_child) const;
+
   std_msgs::Header header(const std::string& frame_id, Timestamp stamp, std::uint32_t seq) const {
     std_msgs::Header h;
     h.seq = seq;
@@ -220,17 +224,17 @@ void BagWriter::writeOdometry(const std::string& topic, const std::string& frame
   impl_->write(topic, stamp + record_offset_, msg);
 }
 
-void BagWriter::writeTfStatic(Timestamp stamp,
-                              const std::vector<std::pair<std::string, std::string>>& parent_child,
-                              const std::vector<Pose3>& T_parent_child) {
+tf2_msgs::TFMessage BagWriter::Impl::tfMessage(
+    const char* what, Timestamp stamp, const std::vector<std::pair<std::string, std::string>>& parent_child,
+    const std::vector<Pose3>& T_parent_child) const {
   if (parent_child.size() != T_parent_child.size()) {
-    throw std::runtime_error(fmt::format("bag {}: writeTfStatic: {} frame pairs but {} transforms",
-                                         impl_->path, parent_child.size(), T_parent_child.size()));
+    throw std::runtime_error(fmt::format("bag {}: {}: {} frame pairs but {} transforms", path, what,
+                                         parent_child.size(), T_parent_child.size()));
   }
   tf2_msgs::TFMessage msg;
   for (std::size_t i = 0; i < parent_child.size(); ++i) {
     geometry_msgs::TransformStamped tr;
-    tr.header = impl_->header(parent_child[i].first, stamp, 0);
+    tr.header = header(parent_child[i].first, stamp, 0);
     tr.child_frame_id = parent_child[i].second;
     const Pose3& T = T_parent_child[i];
     tr.transform.translation.x = T.p.x();
@@ -242,6 +246,13 @@ void BagWriter::writeTfStatic(Timestamp stamp,
     tr.transform.rotation.z = T.q.z();
     msg.transforms.push_back(tr);
   }
+  return msg;
+}
+
+void BagWriter::writeTfStatic(Timestamp stamp,
+                              const std::vector<std::pair<std::string, std::string>>& parent_child,
+                              const std::vector<Pose3>& T_parent_child) {
+  const tf2_msgs::TFMessage msg = impl_->tfMessage("writeTfStatic", stamp, parent_child, T_parent_child);
   // Each call is its own latched publisher, as static_transform_publisher nodes are.
   auto connection = boost::make_shared<ros::M_string>();
   (*connection)["type"] = ros::message_traits::datatype(msg);
@@ -250,6 +261,12 @@ void BagWriter::writeTfStatic(Timestamp stamp,
   (*connection)["callerid"] = fmt::format("/mrio_bag_writer/tf_static_{}", impl_->tf_static_publishers++);
   (*connection)["latching"] = "1";
   impl_->write(detail::kTfStaticTopic, stamp + record_offset_, msg, connection);
+}
+
+void BagWriter::writeTf(Timestamp stamp, const std::vector<std::pair<std::string, std::string>>& parent_child,
+                        const std::vector<Pose3>& T_parent_child) {
+  impl_->write(detail::kTfTopic, stamp + record_offset_,
+               impl_->tfMessage("writeTf", stamp, parent_child, T_parent_child));
 }
 
 void BagWriter::close() {

@@ -152,6 +152,9 @@ DecodedCloud decodePointCloud(const CloudBuffer& cloud, const CloudFieldNames& n
     throw fail(fmt::format("data size {} does not match row_step {} * height {} = {}", cloud.size,
                            cloud.row_step, cloud.height, expected));
   }
+  const CloudField* fi = names.intensity.empty() ? findFirst(cloud.fields, defaultIntensityFields())
+                                                 : findField(cloud.fields, names.intensity);
+  out.has_intensity = fi != nullptr;
   // Drivers publish empty scans with no fields at all: nothing to validate.
   if (n_points == 0) return out;
   const std::uint64_t row_bytes = static_cast<std::uint64_t>(cloud.width) * cloud.point_step;
@@ -186,8 +189,6 @@ DecodedCloud decodePointCloud(const CloudBuffer& cloud, const CloudFieldNames& n
       findDopplerField(cloud.fields, names.doppler),
       names.doppler.empty() ? fmt::format("Doppler field (one of {})", joinNames(defaultDopplerFields()))
                             : fmt::format("Doppler field '{}'", names.doppler));
-  const CloudField* fi = names.intensity.empty() ? findFirst(cloud.fields, defaultIntensityFields())
-                                                 : findField(cloud.fields, names.intensity);
   if (fi != nullptr) require(fi, "intensity field");
 
   const bool swap = cloud.is_bigendian != hostIsBigEndian();

@@ -49,6 +49,7 @@ struct CloudFieldNames {
 struct DecodedCloud {
   std::vector<RadarPoint> points;
   std::int64_t nonfinite = 0;  ///< points dropped for a NaN/inf value
+  bool has_intensity = false;  ///< the cloud has the intensity field (else intensities are 0)
 };
 
 /// 0 for unknown datatypes.

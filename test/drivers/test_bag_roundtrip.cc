@@ -1,8 +1,10 @@
 // Small bags written with BagWriter (or raw rosbag for malformed messages) and read back.
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <rosbag/bag.h>
 #include <sensor_msgs/FluidPressure.h>
+#include <sensor_msgs/Imu.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <unistd.h>
 
@@ -158,6 +160,8 @@ TEST(BagRoundTrip, CloudLayoutsDecodeToTheWrittenPoints) {
         EXPECT_EQ(got.doppler, doppler);
         EXPECT_EQ(got.intensity, c.layout.intensity_field.empty() ? 0.0 : expected[k].intensity);
       }
+      // Without an intensity field the zeros are no measurement: the scan says so.
+      EXPECT_EQ(scans[s].has_intensity, !c.layout.intensity_field.empty());
     }
     EXPECT_EQ(stats.counter("radar0/scans"), 3);
     EXPECT_EQ(stats.counter("radar0/points"), 5 + 6 + 7);
@@ -713,6 +717,267 @@ TEST(BagReader, InvalidPressureNamesTopicAndTime) {
                                                             HasSubstr(c.what), HasSubstr("t=3.250000000")))
         << c.name;
   }
+}
+
+// ---------- record delays, duplicates ----------
+
+// 4 s of IMU at 200 Hz recorded on time, and 80 radar scans at 20 Hz whose record time is the
+// header stamp + delay(k) for scan k.
+void writeDelayedRadarBag(const std::string& path, const std::function<double(int)>& delay) {
+  BagWriter w(path);
+  for (int i = 0; i < 800; ++i) w.writeImu("/imu", "imu", imuAt(sec(10.0 + 0.005 * i)), i);
+  for (int k = 0; k < 80; ++k) {
+    w.setRecordTimeOffset(sec(delay(k)));
+    w.writeCloud("/radar", "radar", sec(10.0025 + 0.05 * k), makePoints(3, k), {}, k);
+  }
+}
+
+BagInputConfig imuAndRadar(double window_s = 0.5) {
+  BagInputConfig cfg;
+  cfg.imu_topic = "/imu";
+  cfg.radars.push_back({"/radar", "", "", ""});
+  cfg.reorder_window_s = window_s;
+  return cfg;
+}
+
+TEST(BagReader, ATopicRecordedLateIsWaitedForNotDropped) {
+  // A radar driver that publishes 0.7 s after the stamp (beyond the 0.5 s window), and a writer
+  // that put the radar 30 s after its stamps: a constant delay is measured, not windowed.
+  for (const double delay_s : {0.7, 30.0}) {
+    SCOPED_TRACE(delay_s);
+    TempDir dir;
+    const std::string path = dir.file("late_radar.bag");
+    writeDelayedRadarBag(path, [&](int) { return delay_s; });
+    RunStats stats;
+    BagReader reader(path, imuAndRadar());
+    std::vector<BagMessage> messages;
+    BagMessage m;
+    while (reader.next(&m)) messages.push_back(m);
+    stats = reader.stats();
+    EXPECT_TRUE(monotonic(messages));
+    // Every message comes out: nothing is late once the delay is known.
+    EXPECT_EQ(only<RadarScan>(messages).size(), 80u);
+    EXPECT_EQ(only<ImuSample>(messages).size(), 800u);
+    EXPECT_EQ(stats.counter("radar0/late_dropped"), 0);
+    EXPECT_EQ(stats.counter("imu/late_dropped"), 0);
+    EXPECT_TRUE(reader.notes().empty());
+    // Streaming: the IMU is held back for about (delay + window) * 200 Hz (+ a few scans), and
+    // never more than the whole bag (880 messages) when the delay is longer than the bag.
+    const double held = std::min(delay_s + 0.5, 4.0) * 200.0;
+    EXPECT_GT(stats.counter("reorder_buffer_peak"), held - 20);
+    EXPECT_LT(stats.counter("reorder_buffer_peak"), held + 60);
+  }
+}
+
+TEST(BagReader, ADelayThatJumpsDropsScansAndSaysWhichTopicAndOption) {
+  TempDir dir;
+  // The delay jumps from 0 to 1 s at scan 40: the IMU has been passed on up to about
+  // record time - 0.5 s window by then, so the scans stamped in the next 1 - 0.5 = 0.5 s (10 at
+  // 20 Hz) are late: 12.5% of the topic, above the 2% that warrants a note.
+  const std::string path = dir.file("jump1.bag");
+  writeDelayedRadarBag(path, [](int k) { return k < 40 ? 0.0 : 1.0; });
+  {
+    BagReader reader(path, imuAndRadar());
+    BagMessage m;
+    std::vector<BagMessage> messages;
+    while (reader.next(&m)) messages.push_back(m);
+    EXPECT_TRUE(monotonic(messages));
+    const std::int64_t late = reader.stats().counter("radar0/late_dropped");
+    EXPECT_GE(late, 9);
+    EXPECT_LE(late, 11);
+    EXPECT_EQ(static_cast<std::int64_t>(only<RadarScan>(messages).size()) + late, 80);
+    ASSERT_EQ(reader.notes().size(), 1u);
+    EXPECT_THAT(
+        reader.notes()[0],
+        AllOf(HasSubstr(path), HasSubstr("topic /radar"), HasSubstr(fmt::format("{} of 80 messages", late)),
+              HasSubstr("radar0/late_dropped"), HasSubstr("input.reorder_window_s")));
+  }
+  // A 1.5 s window absorbs the 1 s jump: nothing dropped, no note.
+  {
+    RunStats stats;
+    EXPECT_EQ(only<RadarScan>(readAll(path, imuAndRadar(1.5), &stats)).size(), 80u);
+    EXPECT_EQ(stats.counter("radar0/late_dropped"), 0);
+  }
+
+  // A 3 s jump at scan 20 makes the next 3 - 0.5 = 2.5 s (50 scans) late: once more than half the
+  // topic (and at least 20 scans) is lost the run is meaningless, and the reader stops.
+  const std::string path3 = dir.file("jump3.bag");
+  writeDelayedRadarBag(path3, [](int k) { return k < 20 ? 0.0 : 3.0; });
+  EXPECT_THAT(errorOf([&] { readAll(path3, imuAndRadar()); }),
+              AllOf(HasSubstr(path3), HasSubstr("topic /radar"), HasSubstr("dropped as late"),
+                    HasSubstr("input.reorder_window_s")));
+  EXPECT_EQ(only<RadarScan>(readAll(path3, imuAndRadar(3.5))).size(), 80u);
+}
+
+TEST(BagReader, ARadarOnAnotherClockIsNotWaitedForWithoutEnd) {
+  // IMU and radar at 1 Hz over 4000 s, the radar stamped an hour behind (its own clock): waiting
+  // for it would hold 3600 s of everything else. Past kMaxRecordDelaySpreadSeconds (300 s) its
+  // scans are late instead, and the reader stops once more than half of them (>= 20) are.
+  TempDir dir;
+  const std::string path = dir.file("other_clock.bag");
+  {
+    BagWriter w(path);
+    for (int i = 0; i < 4000; ++i) {
+      w.setRecordTimeOffset(0);
+      w.writeImu("/imu", "imu", imuAt(sec(10.0 + i)), i);
+      w.setRecordTimeOffset(sec(3600.0));
+      w.writeCloud("/radar", "radar", sec(10.5 + i), makePoints(1, i), {}, i);
+    }
+  }
+  EXPECT_THAT(errorOf([&] { readAll(path, imuAndRadar()); }),
+              AllOf(HasSubstr(path), HasSubstr("topic /radar"), HasSubstr("3600.000 s on /radar"),
+                    HasSubstr("input.reorder_window_s")));
+  // A window beyond the spread is the explicit choice to wait (and hold 3600 IMU samples).
+  RunStats stats;
+  EXPECT_EQ(only<RadarScan>(readAll(path, imuAndRadar(4000.0), &stats)).size(), 4000u);
+  EXPECT_GT(stats.counter("reorder_buffer_peak"), 3600);
+}
+
+TEST(BagReader, ExactDuplicatesAreDroppedAndCounted) {
+  TempDir dir;
+  const std::string path = dir.file("dup.bag");
+  {
+    BagWriter w(path);
+    for (int i = 0; i < 100; ++i) {
+      const ImuSample s = imuAt(sec(3.0 + 0.005 * i));
+      w.writeImu("/imu", "imu", s, i);
+      w.writeImu("/imu", "imu", s, i);  // written twice, as a bag merge gone wrong does
+      if (i % 10 == 0) {
+        for (int copy = 0; copy < 2; ++copy)
+          w.writeCloud("/radar", "radar", sec(3.001 + 0.005 * i), makePoints(3, i), {}, i);
+      }
+    }
+    // Same stamp, next seq: not an exact duplicate, kept.
+    w.writeImu("/imu", "imu", imuAt(sec(3.0 + 0.005 * 99)), 100);
+  }
+  RunStats stats;
+  const auto messages = readAll(path, imuAndRadar(), &stats);
+  EXPECT_TRUE(monotonic(messages));
+  EXPECT_EQ(only<ImuSample>(messages).size(), 101u);
+  EXPECT_EQ(only<RadarScan>(messages).size(), 10u);
+  EXPECT_EQ(stats.counter("imu/duplicates_dropped"), 100);
+  EXPECT_EQ(stats.counter("radar0/duplicates_dropped"), 10);
+  EXPECT_EQ(stats.counter("imu/late_dropped"), 0);
+
+  // Triggered clouds are stamped 0: seq tells a duplicate from the next scan. Scan 2 is written
+  // twice and its trigger twice: one scan each.
+  const std::string trig = dir.file("dup_trigger.bag");
+  {
+    BagWriter w(trig);
+    for (int i = 0; i < 60; ++i) w.writeImu("/imu", "imu", imuAt(sec(5.0 + 0.01 * i)), i);
+    for (int k = 0; k < 5; ++k) {
+      const int copies = k == 2 ? 2 : 1;
+      for (int c = 0; c < copies; ++c) {
+        w.setRecordTimeOffset(0);
+        w.writeHeader("/trigger", "t", sec(5.05 + 0.1 * k), 10 + k);
+        w.setRecordTimeOffset(sec(5.07 + 0.1 * k));
+        w.writeCloud("/radar", "", 0, makePoints(k + 1, k), {}, 10 + k);
+      }
+    }
+  }
+  BagInputConfig cfg = imuAndRadar();
+  cfg.radars[0].trigger_topic = "/trigger";
+  const auto scans = only<RadarScan>(readAll(trig, cfg, &stats));
+  ASSERT_EQ(scans.size(), 5u);
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(scans[k].t, sec(5.05 + 0.1 * k)) << k;
+  EXPECT_EQ(stats.counter("radar0/duplicates_dropped"), 1);
+  EXPECT_EQ(stats.counter("radar0/trigger/duplicates_dropped"), 1);
+  EXPECT_EQ(stats.counter("radar0/unpaired_triggers"), 0);
+  EXPECT_EQ(stats.counter("radar0/unpaired_scans"), 0);
+}
+
+// ---------- empty clouds, /tf ----------
+
+sensor_msgs::PointCloud2 emptyCloudWithoutFields(double stamp) {
+  sensor_msgs::PointCloud2 msg;
+  msg.header.stamp = ros::Time(stamp);
+  msg.header.frame_id = "radar";
+  msg.height = 1;
+  return msg;
+}
+
+TEST(BagInventory, DiscoveryLooksPastEmptyCloudsWithoutFields) {
+  TempDir dir;
+  const std::string path = dir.file("empty_first.bag");
+  {
+    rosbag::Bag bag(path, rosbag::bagmode::Write);
+    sensor_msgs::Imu imu;
+    imu.header.stamp = ros::Time(4.0);
+    bag.write("/imu", ros::Time(4.0), imu);
+    // The radar's first three scans saw nothing: the driver published them with no fields.
+    for (int i = 0; i < 3; ++i)
+      bag.write("/radar", ros::Time(4.0 + 0.1 * i), emptyCloudWithoutFields(4.0 + 0.1 * i));
+    bag.write("/radar", ros::Time(4.3), tiCloud(4.3, 2));
+    // A topic that never saw anything says nothing about a Doppler field.
+    for (int i = 0; i < 2; ++i)
+      bag.write("/idle", ros::Time(4.0 + 0.1 * i), emptyCloudWithoutFields(4.0 + 0.1 * i));
+  }
+  std::vector<std::string> notes;
+  const BagInputConfig cfg = resolveInput(inspectBag(path), {}, &notes);
+  ASSERT_EQ(cfg.radars.size(), 1u);
+  EXPECT_EQ(cfg.radars[0].topic, "/radar");
+  EXPECT_EQ(cfg.radars[0].doppler_field, "velocity");
+  EXPECT_THAT(notes, Contains(AllOf(HasSubstr("skipped cloud topic /idle"),
+                                    HasSubstr("all its 2 clouds are empty"))));
+  // The empty scans are read as empty scans.
+  const auto scans = only<RadarScan>(readAll(path, cfg));
+  ASSERT_EQ(scans.size(), 4u);
+  EXPECT_TRUE(scans[0].points.empty());
+  EXPECT_FALSE(scans[0].has_intensity);  // no fields at all
+  EXPECT_EQ(scans[3].points.size(), 2u);
+  EXPECT_TRUE(scans[3].has_intensity);
+}
+
+TEST(BagInventory, TransformsOnlyOnTfAreAFallbackAssumedStatic) {
+  TempDir dir;
+  const std::string path = dir.file("tf.bag");
+  Pose3 T_bi, T_br, T_br_later, T_ob, T_bc;
+  T_bi.p = {0.0, 0.0, 0.1};
+  T_br.q = Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()));
+  T_br.p = {0.8, 0.2, 0.3};
+  T_br_later.p = {9.0, 9.0, 9.0};
+  T_ob.p = {5.0, 0.0, 0.0};
+  T_bc.p = {0.1, 0.0, 0.0};
+  {
+    BagWriter w(path);
+    w.writeTfStatic(sec(50.0), {{"base_link", "imu_link"}}, {T_bi});
+    // tf1-style recording: the radar mount is broadcast on /tf at 10 Hz, next to odometry.
+    for (int k = 0; k < 30; ++k) {
+      Pose3 T_imu_moved = T_bi;
+      T_imu_moved.p.x() += 1.0;  // on /tf_static already: /tf does not override it
+      w.writeTf(sec(50.0 + 0.1 * k),
+                {{"base_link", "radar"}, {"odom", "base_link"}, {"base_link", "imu_link"}},
+                {k == 0 ? T_br : T_br_later, T_ob, T_imu_moved});
+    }
+    // First seen after kTfFallbackSeconds of /tf: not read (inspecting stays cheap).
+    w.writeTf(sec(50.0 + kTfFallbackSeconds + 1.0), {{"base_link", "camera"}}, {T_bc});
+    w.writeImu("/imu", "imu_link", imuAt(sec(50.0)));
+    w.writeCloud("/radar", "radar", sec(50.0), makePoints(2, 0));
+  }
+  const BagInventory inv = inspectBag(path);
+  ASSERT_EQ(inv.tf_static.size(), 1u);
+  ASSERT_EQ(inv.tf_fallback.size(), 2u);  // base_link -> radar, odom -> base_link
+  bool from_tf = true;
+  const auto T_bi_got = lookupStatic(inv, "base_link", "imu_link", &from_tf);
+  ASSERT_TRUE(T_bi_got);
+  EXPECT_TRUE(near(*T_bi_got, T_bi));
+  EXPECT_FALSE(from_tf);
+  const auto T_br_got = lookupStatic(inv, "base_link", "radar", &from_tf);
+  ASSERT_TRUE(T_br_got);
+  EXPECT_TRUE(near(*T_br_got, T_br));  // the first transform of the pair
+  EXPECT_TRUE(from_tf);
+  EXPECT_FALSE(lookupStatic(inv, "base_link", "camera"));
+
+  std::vector<std::string> notes;
+  resolveInput(inv, {}, &notes);
+  EXPECT_THAT(notes, Contains(AllOf(HasSubstr("taken from /tf"), HasSubstr("assumed static"),
+                                    HasSubstr("base_link -> radar"), HasSubstr("odom -> base_link"))));
+
+  // Why a frame is not linked, for the caller's error message.
+  EXPECT_THAT(unlinkedFrameHint(inv, "base_footprint", "radar"),
+              AllOf(HasSubstr("body frame 'base_footprint' appears nowhere"),
+                    HasSubstr("base_link, imu_link"), HasSubstr("body_frame:")));
+  EXPECT_THAT(unlinkedFrameHint(inv, "base_link", "camera"), HasSubstr("frame 'camera' appears nowhere"));
 }
 
 }  // namespace

@@ -10,6 +10,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <set>
+#include <stdexcept>
 #include <thread>
 
 namespace mrio {
@@ -39,8 +41,13 @@ void evaluateRow(CompareRow& row, Alignment alignment) {
       return;
     }
     row.loop = closedLoop(est);
+    const Trajectory gt =
+        row.run.ground_truth_path.empty() ? Trajectory{} : readTum(row.run.ground_truth_path);
+    const RunCoverage c = coverageOf(est, gt, row.run.data_start, row.run.data_end);
+    row.coverage = c.fraction;
+    row.coverage_by_path = c.by_path;
+    row.start_offset_s = c.start_offset_s;
     if (!row.run.ground_truth_path.empty()) {
-      const Trajectory gt = readTum(row.run.ground_truth_path);
       EvalOptions opt;
       opt.alignment = alignment;
       row.errors = evaluate(est, gt, opt);
@@ -94,14 +101,73 @@ std::string shellQuote(const std::string& s) {
 
 }  // namespace
 
+RunCoverage coverageOf(const Trajectory& est, const Trajectory& gt, Timestamp data_start,
+                       Timestamp data_end) {
+  if (est.empty()) throw std::invalid_argument("coverageOf: empty estimate");
+  Timestamp est_first = est.front().t, est_last = est.front().t;
+  for (const StampedPose& p : est) {
+    est_first = std::min(est_first, p.t);
+    est_last = std::max(est_last, p.t);
+  }
+  // [m] ground truth driven inside [from, to]: segments with both ends inside.
+  const auto path = [&](Timestamp from, Timestamp to) {
+    double length = 0.0;
+    for (std::size_t i = 1; i < gt.size(); ++i)
+      if (gt[i - 1].t >= from && gt[i].t <= to) length += (gt[i].T_wb.p - gt[i - 1].T_wb.p).norm();
+    return length;
+  };
+  RunCoverage c;
+  c.start_offset_s = toSeconds(est_first - data_start);
+  const Timestamp from = std::max(est_first, data_start), to = std::min(est_last, data_end);
+  const double data_path = path(data_start, data_end);
+  if (data_path >= kCoveragePathMinM) {
+    c.by_path = true;
+    c.fraction = to > from ? std::min(1.0, path(from, to) / data_path) : 0.0;
+  } else {
+    const double data_s = toSeconds(data_end - data_start);
+    c.fraction = data_s > 0.0 && to > from ? std::min(1.0, toSeconds(to - from) / data_s) : 0.0;
+  }
+  return c;
+}
+
+std::string rowFailure(const CompareRow& row) {
+  if (!row.run.ok) return row.run.error.empty() ? "failed without an error message" : row.run.error;
+  if (!row.loop) return row.eval_error.empty() ? "no states" : row.eval_error;
+  if (!row.run.ground_truth_path.empty() && !row.errors)
+    return row.eval_error.empty() ? "not evaluated against the ground truth" : row.eval_error;
+  return "";
+}
+
+std::vector<std::string> bagFolders(const std::vector<std::string>& bags) {
+  std::map<std::string, std::set<std::string>> paths_by_stem;  // distinct bags sharing a stem
+  for (const std::string& bag : bags)
+    paths_by_stem[bagStem(bag)].insert(fs::absolute(bag).lexically_normal().string());
+  std::set<std::string> taken;
+  std::vector<std::string> out;
+  for (const std::string& bag : bags) {
+    std::string name = bagStem(bag);
+    if (paths_by_stem[name].size() > 1) {
+      const std::string parent = fs::absolute(bag).lexically_normal().parent_path().filename().string();
+      if (!parent.empty()) name = parent + "_" + name;
+    }
+    std::string unique = name;
+    for (int k = 2; taken.count(unique); ++k) unique = fmt::format("{}_{}", name, k);
+    taken.insert(unique);
+    out.push_back(unique);
+  }
+  return out;
+}
+
 std::vector<CompareRow> compareRuns(const CompareRequest& req) {
   std::vector<CompareRow> rows;
-  for (const std::string& bag : req.bags)
+  const std::vector<std::string> folders = bagFolders(req.bags);
+  for (std::size_t b = 0; b < req.bags.size(); ++b)
     for (const std::string& est : req.estimators) {
       CompareRow row;
-      row.bag = bag;
+      row.bag = req.bags[b];
       row.estimator = est;
-      row.run_dir = (fs::path(req.out_dir) / bagStem(bag) / est).string();
+      row.bag_dir = (fs::path(req.out_dir) / folders[b]).string();
+      row.run_dir = (fs::path(row.bag_dir) / est).string();
       rows.push_back(row);
     }
   // Each bag's sidecar is read once, before the runs; the workers only read the map.
@@ -118,8 +184,10 @@ std::vector<CompareRow> compareRuns(const CompareRequest& req) {
       run.bag = row.bag;
       run.config = req.config;
       run.config.estimator = row.estimator;
-      if (run.config.input.ground_truth_topic.empty())
+      if (run.config.input.ground_truth_topic.empty()) {
         run.config.input.ground_truth_topic = req.ground_truth_topic;
+        run.ground_truth_option = req.ground_truth_option;
+      }
       run.out_dir = row.run_dir;
       run.progress = false;
       row.run = runBag(run);
@@ -134,53 +202,71 @@ std::vector<CompareRow> compareRuns(const CompareRequest& req) {
 }
 
 std::string formatCompareTables(const std::vector<CompareRow>& rows) {
-  std::map<std::string, std::vector<const CompareRow*>> by_bag;
+  std::map<std::string, std::vector<const CompareRow*>> by_bag;  // by folder: the same bag twice is two
   std::vector<std::string> order;
   for (const CompareRow& r : rows) {
-    if (!by_bag.count(r.bag)) order.push_back(r.bag);
-    by_bag[r.bag].push_back(&r);
+    if (!by_bag.count(r.bag_dir)) order.push_back(r.bag_dir);
+    by_bag[r.bag_dir].push_back(&r);
   }
   std::string out;
   const auto num = [](double v, int prec) {
     return std::isfinite(v) ? fmt::format("{:.{}f}", v, prec) : "-";
   };
-  for (const std::string& bag : order) {
-    const auto& list = by_bag[bag];
+  const auto low = [](const CompareRow* r) {
+    return std::isfinite(r->coverage) && r->coverage < kMinCoverage;
+  };
+  const auto coverage = [&](const CompareRow* r) {
+    return std::isfinite(r->coverage) ? fmt::format("{:.1f}{}", 100.0 * r->coverage, low(r) ? " LOW" : "")
+                                      : std::string("-");
+  };
+  for (const std::string& dir : order) {
+    const auto& list = by_bag[dir];
     const bool any_gt =
         std::any_of(list.begin(), list.end(), [](const CompareRow* r) { return r->errors.has_value(); });
-    out += fmt::format("\n{}\n", bag);
+    out += fmt::format("\n{} (runs in {}/)\n", list.front()->bag, dir);
     if (any_gt) {
       out +=
           "| Method | 2D RMSE [m] | RMSE X [m] | RMSE Y [m] | RMSE Yaw [deg] | 3D ATE [m] | RTE [%] | Path "
-          "[m] | "
-          "Real time x |\n|---|---|---|---|---|---|---|---|---|\n";
+          "[m] | Coverage [%] | Real time x |\n|---|---|---|---|---|---|---|---|---|---|\n";
       for (const CompareRow* r : list) {
         if (!r->errors) {
-          out += fmt::format("| {} | failed: {} |\n", r->estimator, r->run.ok ? r->eval_error : r->run.error);
+          out += fmt::format("| {} | failed: {} |\n", r->estimator, rowFailure(*r));
           continue;
         }
         const TrajectoryErrors& e = *r->errors;
-        out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {:.0f} |\n", r->estimator,
+        out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0f} |\n", r->estimator,
                            num(e.rmse_2d, 3), num(e.rmse_x, 3), num(e.rmse_y, 3), num(e.rmse_yaw_deg, 2),
-                           num(e.ate_3d, 3), num(e.rte_pct, 2), num(e.gt_path_length, 1),
+                           num(e.ate_3d, 3), num(e.rte_pct, 2), num(e.gt_path_length, 1), coverage(r),
                            r->run.realTimeFactor());
       }
     } else {
       out +=
-          "| Method | Path [m] | End error 2D [m] | End error 3D [m] | End yaw [deg] | 2D [% of path] | Real "
-          "time x "
-          "|\n|---|---|---|---|---|---|---|\n";
+          "| Method | Path [m] | End error 2D [m] | End error 3D [m] | End yaw [deg] | 2D [% of path] | "
+          "Coverage [%] | Real time x |\n|---|---|---|---|---|---|---|---|\n";
       for (const CompareRow* r : list) {
         if (!r->loop) {
-          out += fmt::format("| {} | failed: {} |\n", r->estimator, r->run.ok ? r->eval_error : r->run.error);
+          out += fmt::format("| {} | failed: {} |\n", r->estimator, rowFailure(*r));
           continue;
         }
         const ClosedLoopError& l = *r->loop;
-        out += fmt::format("| {} | {} | {} | {} | {} | {} | {:.0f} |\n", r->estimator, num(l.path_length, 2),
-                           num(l.error_2d, 3), num(l.error_3d, 3), num(l.yaw_error_deg, 2),
-                           num(l.error_pct_2d, 2), r->run.realTimeFactor());
+        out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {:.0f} |\n", r->estimator,
+                           num(l.path_length, 2), num(l.error_2d, 3), num(l.error_3d, 3),
+                           num(l.yaw_error_deg, 2), num(l.error_pct_2d, 2), coverage(r),
+                           r->run.realTimeFactor());
       }
-      out += "(no ground truth: closed-loop end error, the start pose taken as the true end pose)\n";
+      if (std::any_of(list.begin(), list.end(), [](const CompareRow* r) { return r->loop.has_value(); }))
+        out += "(no ground truth: closed-loop end error, the start pose taken as the true end pose)\n";
+    }
+    for (const CompareRow* r : list) {
+      if (low(r))
+        out += fmt::format(
+            "LOW coverage: {} covers only {:.1f} % of the {} (first state {:.1f} s into the data); its "
+            "figures are over that part only, not comparable with rows covering the whole run\n",
+            r->estimator, 100.0 * r->coverage, r->coverage_by_path ? "ground-truth path" : "data duration",
+            r->start_offset_s);
+      if (!r->run.ok && r->loop)
+        out += fmt::format("FAILED part-way: {} after {} states: {}\n", r->estimator, r->run.states,
+                           r->run.error);
     }
     if (std::any_of(list.begin(), list.end(), [](const CompareRow* r) { return r->bias.has_value(); })) {
       out += fmt::format("\n| Method | Accel bias RMS [m/s^2] | Gyro bias RMS [deg/s] |\n|---|---|---|\n");
@@ -208,18 +294,20 @@ std::vector<std::string> plotComparison(const std::vector<CompareRow>& rows, con
     if (notes) notes->push_back("plots skipped: /usr/bin/python3 with python3-matplotlib is missing");
     return written;
   }
-  std::map<std::string, std::vector<const CompareRow*>> by_bag;
+  std::map<std::string, std::vector<const CompareRow*>> by_bag;  // by folder, see bagFolders
   for (const CompareRow& r : rows)
-    if (r.run.states > 0) by_bag[r.bag].push_back(&r);
-  for (const auto& [bag, list] : by_bag) {
-    const std::string png = (fs::path(out_dir) / (bagStem(bag) + ".png")).string();
+    if (r.run.states > 0) by_bag[r.bag_dir].push_back(&r);
+  for (const auto& [dir, list] : by_bag) {
+    const std::string& bag = list.front()->bag;
+    const std::string folder = fs::path(dir).filename().string();
+    const std::string png = (fs::path(out_dir) / (folder + ".png")).string();
     std::string cmd = std::string(python) + " " + shellQuote(script) + " " + shellQuote(png);
     for (const CompareRow* r : list) cmd += " " + shellQuote(r->run_dir);
     if (!list.front()->run.ground_truth_path.empty())
       cmd += " --gt " + shellQuote(list.front()->run.ground_truth_path);
     const fs::path sidecar = sidecarOf(bag);
     if (fs::exists(sidecar)) cmd += " --truth " + shellQuote(sidecar.string());
-    cmd += " --title " + shellQuote(bagStem(bag)) + " >/dev/null 2>&1";
+    cmd += " --title " + shellQuote(folder) + " >/dev/null 2>&1";
     if (std::system(cmd.c_str()) == 0) {
       written.push_back(png);
     } else if (notes) {

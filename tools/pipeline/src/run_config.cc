@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cctype>
 #include <set>
+#include <stdexcept>
 
 #include "mrio/config/yaml_reader.h"
 #include "mrio/core/options_visitor.h"
@@ -49,6 +51,75 @@ RadarFilter readFilter(YamlSection& s, RadarFilter f, const std::string& key_for
   const std::string err = validateFilter(f);
   if (!err.empty()) s.fail(key_for_errors, err);
   return f;
+}
+
+constexpr const char* kPoseStampedType = "geometry_msgs/PoseStamped";
+constexpr const char* kOdometryType = "nav_msgs/Odometry";
+constexpr const char* kCloudType = "sensor_msgs/PointCloud2";
+
+std::vector<std::string> groundTruthCandidates(const BagInventory& inventory) {
+  std::vector<std::string> out;
+  for (const BagTopicInfo& t : inventory.topics)
+    if (t.datatype == kPoseStampedType || t.datatype == kOdometryType) out.push_back(t.topic);
+  return out;
+}
+
+std::string stripSlash(const std::string& frame) {
+  return !frame.empty() && frame.front() == '/' ? frame.substr(1) : frame;
+}
+
+/// /tf_static frames whose name contains "imu" (any case) that are neither the body frame nor the
+/// frame of any topic or configured radar: where an IMU without a frame_id probably sits.
+std::vector<std::string> unusedImuFrames(const BagInventory& inventory, const RunConfig& config) {
+  std::set<std::string> used{stripSlash(config.body_frame)};
+  for (const BagTopicInfo& t : inventory.topics) used.insert(stripSlash(t.frame_id));
+  for (const RadarSetup& r : config.radars) used.insert(stripSlash(r.frame_id));
+  std::set<std::string> out;
+  for (const StaticTransform& st : inventory.tf_static)
+    for (const std::string& f : {st.parent, st.child}) {
+      std::string lower = f;
+      std::transform(lower.begin(), lower.end(), lower.begin(),
+                     [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+      if (lower.find("imu") != std::string::npos && !used.count(stripSlash(f))) out.insert(stripSlash(f));
+    }
+  return {out.begin(), out.end()};
+}
+
+/// When radar discovery found nothing, the cloud topics resolveInput skipped (with their fields,
+/// from its notes) and the config key that names another Doppler field; "" otherwise.
+std::string radarDiscoveryHint(const BagInventory& inventory, const BagInputConfig& input,
+                               const std::vector<std::string>& notes) {
+  if (!input.radars.empty()) return "";
+  const std::string skipped = "skipped cloud topic ";
+  // "TOPIC: why" notes, topics with the same reason (a rig's radars alike) listed together.
+  std::vector<std::pair<std::string, std::vector<std::string>>> by_reason;
+  bool any_radar = false;
+  for (const std::string& n : notes) {
+    if (n.rfind("radar", 0) == 0) any_radar = true;
+    if (n.rfind(skipped, 0) != 0) continue;
+    const std::string rest = n.substr(skipped.size());
+    const std::size_t colon = rest.find(": ");
+    const std::string topic = rest.substr(0, colon);
+    const std::string reason = colon == std::string::npos ? "" : rest.substr(colon + 2);
+    auto it =
+        std::find_if(by_reason.begin(), by_reason.end(), [&](const auto& g) { return g.first == reason; });
+    if (it == by_reason.end()) it = by_reason.insert(by_reason.end(), {reason, {}});
+    it->second.push_back(topic);
+  }
+  if (any_radar) return "";
+  if (by_reason.empty()) {
+    const bool any_cloud = std::any_of(inventory.topics.begin(), inventory.topics.end(),
+                                       [](const BagTopicInfo& t) { return t.datatype == kCloudType; });
+    return any_cloud ? "" : fmt::format(" (the bag has no {} topic at all)", kCloudType);
+  }
+  std::string seen;
+  for (const auto& [reason, topics] : by_reason)
+    seen += fmt::format("{}{}{}{}", seen.empty() ? "" : "; ", fmt::join(topics, ", "),
+                        reason.empty() ? "" : ": ", reason);
+  return fmt::format(
+      ". {} topics found: {}. If the Doppler is under another name (e.g. radial_velocity), list the radars "
+      "in the config with it: radars: [{{topic: TOPIC, doppler_field: NAME}}, ...]",
+      kCloudType, seen);
 }
 
 RunConfig parse(YamlSection root) {
@@ -129,12 +200,26 @@ RunConfig loadRunConfigFromString(const std::string& yaml, const std::string& na
   return parse(YamlSection::loadString(yaml, name));
 }
 
-ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
+ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory,
+                       const std::string& ground_truth_option) {
   ResolvedRun out;
   BagInputConfig input = config.input;
   input.radars.clear();
   for (const RadarSetup& r : config.radars) input.radars.push_back(r.input);
-  out.input = resolveInput(inventory, input, &out.notes);
+  // Checked before resolveInput so the message names the option the user actually has.
+  if (input.ground_truth_topic == "auto") {
+    const std::vector<std::string> candidates = groundTruthCandidates(inventory);
+    if (candidates.size() > 1)
+      throw std::runtime_error(
+          fmt::format("bag {}: cannot choose the ground-truth topic: {} {} or {} topics ({}); {}",
+                      inventory.path, candidates.size(), kPoseStampedType, kOdometryType,
+                      fmt::join(candidates, ", "), ground_truth_option));
+  }
+  try {
+    out.input = resolveInput(inventory, input, &out.notes);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(e.what() + radarDiscoveryHint(inventory, input, out.notes));
+  }
 
   // IMU extrinsic.
   const BagTopicInfo* imu_info = inventory.find(out.input.imu_topic);
@@ -143,17 +228,35 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
   if (config.T_bi) {
     out.rig.T_bi = *config.T_bi;
     out.notes.push_back("imu extrinsic T_bi: from the config");
-  } else if (imu_frame.empty() || imu_frame == config.body_frame) {
+  } else if (imu_frame.empty()) {
+    // An empty frame_id says nothing: identity only when /tf_static has no frame for the IMU either.
+    const std::vector<std::string> imu_like = unusedImuFrames(inventory, config);
+    if (!imu_like.empty())
+      throw std::runtime_error(fmt::format(
+          "{}: the Imu messages on {} have an empty frame_id, but /tf_static has {} no topic uses ({}): "
+          "{}; set imu.frame_id (e.g. imu.frame_id: {}) or imu.T_bi in the config",
+          inventory.path, out.input.imu_topic, imu_like.size() == 1 ? "an IMU-like frame" : "IMU-like frames",
+          fmt::join(imu_like, ", "),
+          imu_like.size() == 1 ? "it is probably the IMU's, so identity would be a guess"
+                               : "one of them is probably the IMU's",
+          imu_like.front()));
+    out.notes.push_back(fmt::format(
+        "imu extrinsic T_bi: identity assumed (the Imu messages on {} have an empty frame_id and /tf_static "
+        "has no unused IMU frame; set imu.frame_id or imu.T_bi if the IMU is not at the body frame '{}')",
+        out.input.imu_topic, config.body_frame));
+  } else if (imu_frame == config.body_frame) {
     out.notes.push_back("imu extrinsic T_bi: identity (IMU frame '" + imu_frame + "' is the body frame)");
-  } else if (auto T = lookupStatic(inventory, config.body_frame, imu_frame)) {
+  } else if (bool from_tf = false; auto T = lookupStatic(inventory, config.body_frame, imu_frame, &from_tf)) {
     out.rig.T_bi = *T;
-    out.notes.push_back("imu extrinsic T_bi: /tf_static " + config.body_frame + " -> " + imu_frame);
+    out.notes.push_back(std::string("imu extrinsic T_bi: ") +
+                        (from_tf ? "/tf (assumed static) " : "/tf_static ") + config.body_frame + " -> " +
+                        imu_frame);
   } else {
     throw std::runtime_error(
         fmt::format("{}: no extrinsic for the IMU: frame '{}' is not linked to body frame '{}' in "
-                    "/tf_static; set imu.T_bi "
-                    "in the config",
-                    inventory.path, imu_frame, config.body_frame));
+                    "/tf_static{}; set imu.T_bi in the config",
+                    inventory.path, imu_frame, config.body_frame,
+                    unlinkedFrameHint(inventory, config.body_frame, imu_frame)));
   }
 
   // Radar extrinsics, in the order of the resolved topics (radar_id = index).
@@ -169,20 +272,22 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory) {
     radar.frame_id = setup && !setup->frame_id.empty() ? setup->frame_id : (info ? info->frame_id : "");
     radar.filter = setup && setup->filter ? *setup->filter : config.radar_filter;
     radar.time_offset = fromSeconds(setup ? setup->time_offset_s : 0.0);
+    bool from_tf = false;
     if (setup && setup->T_br) {
       radar.T_br = *setup->T_br;
       out.notes.push_back("radar " + radar.name + " extrinsic: from the config");
-    } else if (auto T = lookupStatic(inventory, config.body_frame, radar.frame_id);
+    } else if (auto T = lookupStatic(inventory, config.body_frame, radar.frame_id, &from_tf);
                T && !radar.frame_id.empty()) {
       radar.T_br = *T;
-      out.notes.push_back("radar " + radar.name + " extrinsic: /tf_static " + config.body_frame + " -> " +
-                          radar.frame_id);
+      out.notes.push_back("radar " + radar.name +
+                          " extrinsic: " + (from_tf ? "/tf (assumed static) " : "/tf_static ") +
+                          config.body_frame + " -> " + radar.frame_id);
     } else {
-      throw std::runtime_error(
-          fmt::format("{}: no extrinsic for radar topic {}: frame '{}' is not linked to body frame '{}' in "
-                      "/tf_static; set "
-                      "T_br for this topic under radars: in the config",
-                      inventory.path, topic.topic, radar.frame_id, config.body_frame));
+      throw std::runtime_error(fmt::format(
+          "{}: no extrinsic for radar topic {}: frame '{}' is not linked to body frame '{}' in /tf_static{}; "
+          "set T_br for this topic under radars: in the config",
+          inventory.path, topic.topic, radar.frame_id, config.body_frame,
+          radar.frame_id.empty() ? "" : unlinkedFrameHint(inventory, config.body_frame, radar.frame_id)));
     }
     out.rig.radars.push_back(radar);
   }

@@ -124,6 +124,62 @@ std::string stringList(const std::vector<std::string>& items) {
   return "[" + s + "]";
 }
 
+/// Why a run that went through the whole bag has no state: what reached the estimator, what the
+/// reader dropped (e.g. late_dropped: beyond input.reorder_window_s) and the estimator's notes.
+std::string noStatesError(const RunConfig& config, const RunResult& result, const RunStats& reader,
+                          const std::vector<std::string>& estimator_notes) {
+  std::vector<std::string> dropped;
+  bool late = false;
+  for (const auto& [key, n] : reader.counters()) {
+    if (n <= 0 || key.find("dropped") == std::string::npos) continue;
+    dropped.push_back(fmt::format("{} {}", key, n));
+    late = late || key.find("late_dropped") != std::string::npos;
+  }
+  std::string msg =
+      fmt::format("no states: {} output nothing ({} radar scans reached it over {:.1f} s of data)",
+                  config.estimator, result.scans, result.data_duration_s);
+  if (!dropped.empty()) msg += fmt::format("; the reader dropped {}", fmt::join(dropped, ", "));
+  if (late)
+    msg += fmt::format(
+        " (late_dropped: header stamps further behind the messages already passed on than "
+        "input.reorder_window_s = {} s; raise it if the recording delays a topic)",
+        config.input.reorder_window_s);
+  if (!estimator_notes.empty()) msg += fmt::format("; estimator: {}", fmt::join(estimator_notes, "; "));
+  return msg;
+}
+
+// IMU gaps the estimators bridge with one step: said once per run, with the longest.
+class ImuGaps {
+ public:
+  void add(Timestamp t) {
+    if (last_ != 0) {
+      const double gap = toSeconds(t - last_);
+      if (gap > kGapS) {
+        ++count_;
+        total_s_ += gap;
+        if (gap > longest_s_) {
+          longest_s_ = gap;
+          longest_at_ = last_;
+        }
+      }
+    }
+    last_ = t;
+  }
+  std::string warning() const {
+    if (count_ == 0) return "";
+    return fmt::format(
+        "warning: {} IMU gap{} longer than {} s ({:.2f} s in all; the longest {:.2f} s after t={}); the "
+        "estimators bridge each with one propagation step, so expect drift there",
+        count_, count_ == 1 ? "" : "s", kGapS, total_s_, longest_s_, formatTime(longest_at_));
+  }
+
+ private:
+  static constexpr double kGapS = 0.1;
+  Timestamp last_ = 0, longest_at_ = 0;
+  int count_ = 0;
+  double total_s_ = 0.0, longest_s_ = 0.0;
+};
+
 }  // namespace
 
 RunResult runBag(const RunRequest& req) {
@@ -139,7 +195,7 @@ RunResult runBag(const RunRequest& req) {
   try {
     writer = std::make_unique<RunWriter>(req.out_dir);
     const BagInventory inventory = inspectBag(req.bag);
-    const ResolvedRun resolved = resolveRun(req.config, inventory);
+    const ResolvedRun resolved = resolveRun(req.config, inventory, req.ground_truth_option);
     notes = resolved.notes;
     config_json = effectiveConfigJson(req.config, resolved);
     estimator = createEstimator(req.config.estimator, req.config.estimators, resolved.rig);
@@ -165,6 +221,7 @@ RunResult runBag(const RunRequest& req) {
     Timestamp t_first = 0, t_last = 0;
     bool any = false;
     std::int64_t imu_count = 0;
+    ImuGaps imu_gaps;
     BagMessage msg;
     while (reader->next(&msg)) {
       if (auto* gt = std::get_if<GroundTruthPose>(&msg)) {
@@ -175,6 +232,7 @@ RunResult runBag(const RunRequest& req) {
       Timestamp t = 0;
       if (auto* imu = std::get_if<ImuSample>(&msg)) {
         t = imu->t;
+        imu_gaps.add(t);
         estimator->addImu(*imu);
         ++imu_count;
       } else if (auto* scan = std::get_if<RadarScan>(&msg)) {
@@ -205,6 +263,8 @@ RunResult runBag(const RunRequest& req) {
     result.data_end = t_last;
     writer->flush();
     if (req.config.map.enabled) map_points = map->writePcd(writer->path("map.pcd"));
+    result.input_warnings = reader->notes();
+    if (const std::string gaps = imu_gaps.warning(); !gaps.empty()) result.input_warnings.push_back(gaps);
     result.ok = true;
   } catch (const std::exception& e) {
     result.error = e.what();
@@ -220,6 +280,11 @@ RunResult runBag(const RunRequest& req) {
   if (writer) {
     writer->flush();
     result.states = writer->rows();
+    if (result.ok && result.states == 0) {
+      result.ok = false;
+      result.error = noStatesError(req.config, result, reader ? reader->stats() : RunStats{},
+                                   estimator ? estimator->notes() : std::vector<std::string>{});
+    }
     if (writer->hasGroundTruth()) result.ground_truth_path = writer->path("groundtruth.tum");
     result.summary_path = writer->path("summary.json");
     std::ofstream sum(result.summary_path);
@@ -232,6 +297,7 @@ RunResult runBag(const RunRequest& req) {
         result.scans ? 1e6 * result.estimator_s / static_cast<double>(result.scans) : 0.0;
     sum << fmt::format(
         "{{\n  \"ok\": {},\n  \"error\": {},\n  \"bag\": {},\n  \"estimator\": {},\n  \"discovered\": {},\n"
+        "  \"input_warnings\": {},\n"
         "  \"estimator_notes\": {},\n  \"data_duration_s\": {},\n  \"loop_s\": {},\n  \"estimator_s\": {},\n"
         "  \"real_time_factor_loop\": {},\n  \"real_time_factor_estimator\": {},\n  "
         "\"estimator_us_per_scan\": {},\n"
@@ -239,11 +305,11 @@ RunResult runBag(const RunRequest& req) {
         "{},\n"
         "  \"reader\": {},\n  \"estimator_stats\": {},\n  \"config\": {}\n}}\n",
         result.ok ? "true" : "false", result.ok ? "null" : jsonEscape(result.error), jsonEscape(req.bag),
-        jsonEscape(req.config.estimator), stringList(notes), stringList(est_notes),
-        jsonNumber(result.data_duration_s), jsonNumber(result.loop_s), jsonNumber(result.estimator_s),
-        jsonNumber(result.realTimeFactor()), jsonNumber(result.estimatorRealTimeFactor()),
-        jsonNumber(per_scan_us), result.states, result.scans, map ? map->rawSize() : 0, map_points,
-        reader_stats, est_stats, config_json);
+        jsonEscape(req.config.estimator), stringList(notes), stringList(result.input_warnings),
+        stringList(est_notes), jsonNumber(result.data_duration_s), jsonNumber(result.loop_s),
+        jsonNumber(result.estimator_s), jsonNumber(result.realTimeFactor()),
+        jsonNumber(result.estimatorRealTimeFactor()), jsonNumber(per_scan_us), result.states, result.scans,
+        map ? map->rawSize() : 0, map_points, reader_stats, est_stats, config_json);
   }
   return result;
 }

@@ -44,6 +44,9 @@ class BagWriter {
   /// tf2_msgs/TFMessage on /tf_static, latched at `stamp`.
   void writeTfStatic(Timestamp stamp, const std::vector<std::pair<std::string, std::string>>& parent_child,
                      const std::vector<Pose3>& T_parent_child);
+  /// tf2_msgs/TFMessage on /tf (not latched), as a tf broadcaster publishes it.
+  void writeTf(Timestamp stamp, const std::vector<std::pair<std::string, std::string>>& parent_child,
+               const std::vector<Pose3>& T_parent_child);
   /// Record time of a message = its header stamp + `offset` (bags recorded with skewed clocks).
   void setRecordTimeOffset(Timestamp offset) { record_offset_ = offset; }
   void close();

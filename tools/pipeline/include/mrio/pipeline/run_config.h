@@ -45,7 +45,13 @@ struct ResolvedRun {
   Rig rig;
   std::vector<std::string> notes;  ///< what was discovered
 };
-ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory);
+/// How the user names the ground-truth topic, for the error when "auto" finds several.
+inline constexpr const char* kGroundTruthOptionConfig =
+    "set input.ground_truth_topic in the config to one of them ('' for none)";
+/// Also fails when the IMU has no frame_id but /tf_static has an unused IMU-like frame (identity would be
+/// a guess), and, when radar discovery finds nothing, lists the cloud topics seen with their fields.
+ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory,
+                       const std::string& ground_truth_option = kGroundTruthOptionConfig);
 
 /// The effective configuration as JSON (echoed into every run summary).
 std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& resolved);

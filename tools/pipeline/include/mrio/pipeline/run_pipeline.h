@@ -12,6 +12,8 @@ struct RunRequest {
   RunConfig config;
   std::string out_dir;
   bool progress = false;  ///< progress bar on stderr
+  /// How the user sets the ground-truth topic (named when "auto" finds several), see resolveRun.
+  std::string ground_truth_option = kGroundTruthOptionConfig;
 };
 
 struct RunResult {
@@ -28,11 +30,14 @@ struct RunResult {
   std::int64_t states = 0;
   std::int64_t scans = 0;
   std::vector<std::string> estimator_notes;  ///< initialisation used, calibration quality, warnings
+  std::vector<std::string> input_warnings;   ///< what the reader dropped, IMU gaps
   double realTimeFactor() const { return loop_s > 0.0 ? data_duration_s / loop_s : 0.0; }
   double estimatorRealTimeFactor() const { return estimator_s > 0.0 ? data_duration_s / estimator_s : 0.0; }
 };
 
-/// Never throws for bad input: errors land in RunResult::error and in summary.json.
+/// Never throws for bad input: errors land in RunResult::error and in summary.json. A run whose
+/// estimator output no state is not ok; its error says what reached the estimator and what the
+/// reader dropped.
 RunResult runBag(const RunRequest& request);
 
 }  // namespace mrio
