@@ -55,6 +55,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
   v.field("dynamic_init_max_sigma", o.dynamic_init_max_sigma);
   v.field("ahrs_max_tilt_error_deg", o.ahrs_max_tilt_error_deg);
+  v.field("missing_scans_after_periods", o.missing_scans_after_periods);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
   v.field("output_imu_rate", o.output_imu_rate);
 }
@@ -98,6 +99,7 @@ void MrioEkf::addImu(const ImuSample& raw) {
     return;
   }
   stats_.count("imu/samples");
+  fillMissingScans(imu.t);
   standstill_.setGyroBias(stage1_.gyroBias(), initialized());
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
   if (slots_.dueAt(imu.t)) processSlot();
@@ -115,6 +117,28 @@ void MrioEkf::addImu(const ImuSample& raw) {
   gyro_sum_ += imu.gyro_b;
   ++gyro_count_;
   if (options_.output_imu_rate) outputs_.push_back({currentState(), {}, false});
+}
+
+void MrioEkf::fillMissingScans(Timestamp t) {
+  if (options_.missing_scans_after_periods <= 0.0 || radar_period_s_ <= 0.0 || last_real_scan_t_ == 0) return;
+  const Timestamp period = fromSeconds(radar_period_s_);
+  // Silent for long enough since the last real scan: from then on, one filled slot per period.
+  if (t - last_real_scan_t_ < fromSeconds(options_.missing_scans_after_periods * radar_period_s_)) return;
+  const Eigen::Vector3d omega_b =
+      last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();
+  // One empty scan per radar per period since the last scan, as the driver would have published.
+  for (Timestamp ts = last_scan_t_ + period; ts <= t; ts += period) {
+    for (std::size_t j = 0; j < rig_.radars.size(); ++j) {
+      RadarScan empty;
+      empty.t = ts;
+      empty.radar_id = static_cast<int>(j);
+      stats_.count("radar/missing_scans_filled");
+      if (slots_.closesBefore(empty)) processSlot();
+      slots_.add(empty, stage1_.v_b(), omega_b);
+      if (slots_.dueAt(empty.t)) processSlot();
+    }
+    last_scan_t_ = ts;
+  }
 }
 
 void MrioEkf::propagate(const BodyImu& imu) {
@@ -149,6 +173,20 @@ void MrioEkf::addRadarScan(const RadarScan& scan) {
                                 std::to_string(rig_.radars.size()) + " radars");
   stats_.count("radar/scans");
   stats_.count("radar/points", static_cast<std::int64_t>(scan.points.size()));
+  if (radar_last_t_.empty()) radar_last_t_.assign(rig_.radars.size(), 0);
+  Timestamp& last = radar_last_t_[static_cast<std::size_t>(scan.radar_id)];
+  if (last != 0 && scan.t > last) {
+    const double dt = toSeconds(scan.t - last);
+    // Smoothed, and only from plausible intervals: a dropped frame or a pause must not stretch it.
+    if (radar_period_s_ == 0.0) {
+      radar_period_s_ = dt;
+    } else if (dt < 2.0 * radar_period_s_) {
+      radar_period_s_ += 0.05 * (dt - radar_period_s_);
+    }
+  }
+  last = scan.t;
+  last_scan_t_ = std::max(last_scan_t_, scan.t);
+  last_real_scan_t_ = last_scan_t_;
   if (slots_.closesBefore(scan)) processSlot();
   const Eigen::Vector3d omega_b =
       last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();

@@ -102,6 +102,28 @@ struct SpinRun : Motion {
   Vec3 position(double) const override { return Vec3::Zero(); }
 };
 
+// Straight ahead along +x with a stop: at rest until t_go, 0.5 m/s, rolling to a stop over 1 s from
+// t_stop, at rest for `hold` seconds, then on again (1 s C1 ramps throughout).
+struct StopAndGoRun : Motion {
+  double t_go = 3.0, t_stop = 10.0, hold = 4.0, speed = 0.5, end = 20.0;
+  double duration() const override { return end; }
+  double u(double t) const override {
+    return speed * (smoothstep(t - t_go) - smoothstep(t - t_stop) + smoothstep(t - t_stop - 1.0 - hold));
+  }
+  double du(double t) const override {
+    return speed *
+           (smoothstepRate(t - t_go) - smoothstepRate(t - t_stop) + smoothstepRate(t - t_stop - 1.0 - hold));
+  }
+  double r(double) const override { return 0.0; }
+  double dr(double) const override { return 0.0; }
+  double yaw(double) const override { return 0.0; }
+  Vec3 position(double t) const override {
+    return {speed * (smoothstepIntegral(t - t_go) - smoothstepIntegral(t - t_stop) +
+                     smoothstepIntegral(t - t_stop - 1.0 - hold)),
+            0.0, 0.0};
+  }
+};
+
 struct SimOptions {
   Pose3 T_bi;                                     ///< IMU mounting
   Vec3 accel_bias_i = Vec3(0.15, -0.10, 0.08);    ///< [m/s^2] IMU frame
@@ -117,6 +139,7 @@ struct SimOptions {
   Vec3 ghost_v_b = Vec3(-1.6, 0.0, 0.0);
   /// [s] until then every scan also holds 4 ghost / person points with random Doppler (+-2 m/s)
   double ghosts_until = -1.0;
+  bool publish_empty_scans = true;  ///< false: a scan with no point is not published at all
   /// Every IMU sample reports this orientation q_wi (a driver's constant; unset: none reported)
   std::optional<Eigen::Quaterniond> reported_q_wi;
   std::uint32_t seed = 5;
@@ -204,6 +227,7 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         p.intensity = 20.0;
         e.scan.points.push_back(p);
       }
+      if (e.scan.points.empty() && !so.publish_empty_scans) continue;
       events.push_back(e);
     }
   }
@@ -473,6 +497,35 @@ TEST(MrioEkf, AnOrientationThatContradictsGravityIsNotUsed) {
   EXPECT_FALSE(dropped(trusted));
   EXPECT_NEAR(tilted.final_error_2d, none.final_error_2d, 0.02);
   EXPECT_GT(trusted.final_error_2d, 1.0);
+}
+
+// A driver that publishes nothing when clutter removal leaves no point: during the 4 s stop (and
+// the 3 s at the start, before any scan) no scan arrives. The stop is still a standstill: after 3
+// radar periods of silence every radar counts as having sent an empty scan each period, so the stop
+// gets its zero-velocity and zero-rate updates (4 s less 1.4 s of trimmed edges: ~26 slots). Without
+// that the filter coasts on the IMU through the stop and its gyro bias learns nothing there:
+// measured 0.14 m off at the end, against 0.04 m.
+TEST(MrioEkf, RadarsThatPublishNothingAtRestStillShowTheStop) {
+  StopAndGoRun run;
+  SimOptions so;
+  so.clutter_gate = 0.0625;
+  so.doppler_sigma = 0.005;  // no noisy static point passes the gate at rest
+  so.publish_empty_scans = false;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult filled = runEstimator("3d", run, so, rig, 3.0);
+  MrioEkfOptions off;
+  off.missing_scans_after_periods = 0.0;
+  const RunResult coasted = runEstimator("3d", run, so, rig, 3.0, off);
+  std::cout << "stop without published scans: " << filled.stats.counter("radar/missing_scans_filled")
+            << " scans filled in, zero-rate updates " << filled.stats.counter("standstill/zero_rate_updates")
+            << " (off: " << coasted.stats.counter("standstill/zero_rate_updates") << "), final error "
+            << filled.final_error_2d << " m (off: " << coasted.final_error_2d << ")\n";
+  EXPECT_GT(filled.stats.counter("radar/missing_scans_filled"), 4 * 25);
+  EXPECT_GE(filled.stats.counter("standstill/zero_rate_updates"), 20);
+  EXPECT_EQ(coasted.stats.counter("standstill/zero_rate_updates"), 0);
+  EXPECT_EQ(coasted.stats.counter("radar/missing_scans_filled"), 0);
+  EXPECT_LT(filled.final_error_2d, 0.07);
+  EXPECT_LT(filled.final_error_2d, 0.5 * coasted.final_error_2d);
 }
 
 // A skid-steer robot turning on the spot: 3 s at rest, 10 s at 0.3 rad/s about its body origin
