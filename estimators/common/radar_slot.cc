@@ -36,4 +36,39 @@ std::vector<SlotScan> RadarSlotAssembler::take(const Eigen::Vector3d& v_b_now,
   return out;
 }
 
+void MissingScanFiller::onScan(const RadarScan& scan) {
+  if (scan.radar_id < 0 || scan.radar_id >= static_cast<int>(last_per_radar_.size())) return;
+  Timestamp& last = last_per_radar_[static_cast<std::size_t>(scan.radar_id)];
+  if (last != 0 && scan.t > last) {
+    const double dt = toSeconds(scan.t - last);
+    // Smoothed, and only from plausible intervals: a dropped frame or a pause must not stretch it.
+    if (period_s_ == 0.0) {
+      period_s_ = dt;
+    } else if (dt < 2.0 * period_s_) {
+      period_s_ += 0.05 * (dt - period_s_);
+    }
+  }
+  last = scan.t;
+  last_real_ = std::max(last_real_, scan.t);
+  last_filled_ = last_real_;
+}
+
+std::vector<RadarScan> MissingScanFiller::due(Timestamp t) {
+  std::vector<RadarScan> out;
+  if (after_periods_ <= 0.0 || period_s_ <= 0.0 || last_real_ == 0) return out;
+  // Silent for long enough since the last real scan: from then on, one set per period.
+  if (t - last_real_ < fromSeconds(after_periods_ * period_s_)) return out;
+  const Timestamp period = fromSeconds(period_s_);
+  for (Timestamp ts = last_filled_ + period; ts <= t; ts += period) {
+    for (std::size_t j = 0; j < last_per_radar_.size(); ++j) {
+      RadarScan empty;
+      empty.t = ts;
+      empty.radar_id = static_cast<int>(j);
+      out.push_back(std::move(empty));
+    }
+    last_filled_ = ts;
+  }
+  return out;
+}
+
 }  // namespace mrio

@@ -87,7 +87,8 @@ MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
       stage2_3d_(options.stage2),
       mode_3d_(options.stage2.mode == "3d"),
       slots_(options.slot_window_s, static_cast<int>(rig.radars.size())),
-      rate_slots_(options.standstill_rate_settle_s, options.standstill_rate_lookahead_s) {
+      rate_slots_(options.standstill_rate_settle_s, options.standstill_rate_lookahead_s),
+      missing_scans_(options.missing_scans_after_periods, static_cast<int>(rig.radars.size())) {
   if (rig.radars.empty()) throw std::invalid_argument("mrio-ekf: the rig has no radar");
 }
 
@@ -120,24 +121,15 @@ void MrioEkf::addImu(const ImuSample& raw) {
 }
 
 void MrioEkf::fillMissingScans(Timestamp t) {
-  if (options_.missing_scans_after_periods <= 0.0 || radar_period_s_ <= 0.0 || last_real_scan_t_ == 0) return;
-  const Timestamp period = fromSeconds(radar_period_s_);
-  // Silent for long enough since the last real scan: from then on, one filled slot per period.
-  if (t - last_real_scan_t_ < fromSeconds(options_.missing_scans_after_periods * radar_period_s_)) return;
+  const std::vector<RadarScan> empty = missing_scans_.due(t);
+  if (empty.empty()) return;
   const Eigen::Vector3d omega_b =
       last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();
-  // One empty scan per radar per period since the last scan, as the driver would have published.
-  for (Timestamp ts = last_scan_t_ + period; ts <= t; ts += period) {
-    for (std::size_t j = 0; j < rig_.radars.size(); ++j) {
-      RadarScan empty;
-      empty.t = ts;
-      empty.radar_id = static_cast<int>(j);
-      stats_.count("radar/missing_scans_filled");
-      if (slots_.closesBefore(empty)) processSlot();
-      slots_.add(empty, stage1_.v_b(), omega_b);
-      if (slots_.dueAt(empty.t)) processSlot();
-    }
-    last_scan_t_ = ts;
+  stats_.count("radar/missing_scans_filled", static_cast<std::int64_t>(empty.size()));
+  for (const RadarScan& scan : empty) {
+    if (slots_.closesBefore(scan)) processSlot();
+    slots_.add(scan, stage1_.v_b(), omega_b);
+    if (slots_.dueAt(scan.t)) processSlot();
   }
 }
 
@@ -173,20 +165,7 @@ void MrioEkf::addRadarScan(const RadarScan& scan) {
                                 std::to_string(rig_.radars.size()) + " radars");
   stats_.count("radar/scans");
   stats_.count("radar/points", static_cast<std::int64_t>(scan.points.size()));
-  if (radar_last_t_.empty()) radar_last_t_.assign(rig_.radars.size(), 0);
-  Timestamp& last = radar_last_t_[static_cast<std::size_t>(scan.radar_id)];
-  if (last != 0 && scan.t > last) {
-    const double dt = toSeconds(scan.t - last);
-    // Smoothed, and only from plausible intervals: a dropped frame or a pause must not stretch it.
-    if (radar_period_s_ == 0.0) {
-      radar_period_s_ = dt;
-    } else if (dt < 2.0 * radar_period_s_) {
-      radar_period_s_ += 0.05 * (dt - radar_period_s_);
-    }
-  }
-  last = scan.t;
-  last_scan_t_ = std::max(last_scan_t_, scan.t);
-  last_real_scan_t_ = last_scan_t_;
+  missing_scans_.onScan(scan);
   if (slots_.closesBefore(scan)) processSlot();
   const Eigen::Vector3d omega_b =
       last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - stage1_.gyroBias()) : Eigen::Vector3d::Zero();

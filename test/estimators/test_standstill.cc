@@ -6,6 +6,7 @@
 #include <random>
 
 #include "mrio/core/conventions.h"
+#include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
 
 namespace mrio {
@@ -140,6 +141,52 @@ TEST(Standstill, OptionsValidation) {
   o = {};
   o.moving_speed = -1.0;
   EXPECT_NE(o.validate().find("moving_speed"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mrio
+
+namespace mrio {
+namespace {
+
+RadarScan scanAt(double t, int radar) {
+  RadarScan s;
+  s.t = fromSeconds(t);
+  s.radar_id = radar;
+  return s;
+}
+
+// Two radars at 10 Hz, then silence from 1.0 s. Nothing is filled before 3 periods of silence
+// (1.3 s); from then on one empty scan per radar per period, each set once. A dropped frame (a
+// 0.3 s interval) must not stretch the measured period.
+TEST(MissingScanFiller, FillsOneSetPerPeriodOnceTheRadarsHaveBeenSilentLongEnough) {
+  MissingScanFiller filler(3.0, 2);
+  EXPECT_TRUE(filler.due(fromSeconds(5.0)).empty());  // no period measured yet
+  for (int k = 0; k <= 10; ++k) {
+    if (k == 4 || k == 5) continue;  // radar 0 drops two frames
+    filler.onScan(scanAt(0.1 * k, 0));
+  }
+  for (int k = 0; k <= 10; ++k) filler.onScan(scanAt(0.1 * k + 0.003, 1));
+  EXPECT_NEAR(filler.periodSeconds(), 0.1, 1e-6);
+  EXPECT_TRUE(filler.due(fromSeconds(1.25)).empty());
+  const std::vector<RadarScan> first = filler.due(fromSeconds(1.31));
+  ASSERT_EQ(first.size(), 6u);  // 1.103, 1.203, 1.303 for both radars
+  EXPECT_EQ(first.front().radar_id, 0);
+  EXPECT_EQ(first[1].radar_id, 1);
+  EXPECT_NEAR(toSeconds(first.back().t), 1.303, 1e-9);
+  EXPECT_TRUE(first.back().points.empty());
+  EXPECT_TRUE(filler.due(fromSeconds(1.35)).empty());  // the 1.303 set is not repeated
+  EXPECT_EQ(filler.due(fromSeconds(1.41)).size(), 2u);
+  // A real scan ends it: silence must last 3 periods again.
+  filler.onScan(scanAt(1.5, 0));
+  EXPECT_TRUE(filler.due(fromSeconds(1.75)).empty());
+  EXPECT_EQ(filler.due(fromSeconds(1.81)).size(), 6u);
+}
+
+TEST(MissingScanFiller, OffWhenAfterPeriodsIsNotPositive) {
+  MissingScanFiller filler(0.0, 1);
+  for (int k = 0; k < 5; ++k) filler.onScan(scanAt(0.1 * k, 0));
+  EXPECT_TRUE(filler.due(fromSeconds(10.0)).empty());
 }
 
 }  // namespace

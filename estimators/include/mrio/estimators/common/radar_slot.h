@@ -37,4 +37,25 @@ class RadarSlotAssembler {
   std::vector<Eigen::Vector3d> v_pred_, omega_;
 };
 
+/// Some drivers publish nothing, not an empty cloud, when clutter removal leaves no point (a robot
+/// at rest). Once no radar has reported for `after_periods` radar periods (the period measured from
+/// the scans), due() stands in one empty scan per radar per period, as such a driver would have
+/// sent, so a standstill is still seen. after_periods <= 0: never.
+class MissingScanFiller {
+ public:
+  MissingScanFiller(double after_periods, int radar_count)
+      : after_periods_(after_periods), last_per_radar_(static_cast<std::size_t>(radar_count), 0) {}
+  /// A scan the driver did send.
+  void onScan(const RadarScan& scan);
+  /// The empty scans due by time t, oldest first.
+  std::vector<RadarScan> due(Timestamp t);
+  double periodSeconds() const { return period_s_; }
+
+ private:
+  double after_periods_;
+  std::vector<Timestamp> last_per_radar_;
+  double period_s_ = 0.0;  ///< smoothed interval between scans of one radar; 0: unknown yet
+  Timestamp last_real_ = 0, last_filled_ = 0;
+};
+
 }  // namespace mrio

@@ -64,10 +64,8 @@ struct MrioEkfOptions {
   /// [deg] the IMU's orientation is dropped for the run when its tilt differs from the gravity
   /// direction by more than this at the initial standstill (AHRS specs: ~0.5-1 deg)
   double ahrs_max_tilt_error_deg = 5.0;
-  /// Some drivers publish nothing, not an empty cloud, when clutter removal leaves no point (a
-  /// robot at rest). When no radar has reported for this many radar periods (the period measured
-  /// from the scans), every radar is taken to have reported an empty scan, one per period, so
-  /// standstills are still seen; <= 0: off.
+  /// Radars silent this many periods: each counts as having sent an empty scan per period (drivers
+  /// that publish nothing at rest; see MissingScanFiller); <= 0: off.
   double missing_scans_after_periods = 3.0;
   double max_imu_gap_s = 0.1;    ///< longer gaps are reported and bridged with one step
   bool output_imu_rate = false;  ///< also output a state at every IMU sample
@@ -180,11 +178,7 @@ class MrioEkf : public EstimatorBase {
   double imu_dt_sum_ = 0.0;  ///< [s] propagated, for the mean IMU period
   std::int64_t imu_steps_ = 0;
   bool heading_note_added_ = false;
-  // Radar timing, for scans that never came (missing_scans_after_periods).
-  Timestamp last_scan_t_ = 0;       ///< latest scan, real or filled in
-  Timestamp last_real_scan_t_ = 0;  ///< latest scan a driver sent
-  std::vector<Timestamp> radar_last_t_;
-  double radar_period_s_ = 0.0;  ///< smoothed interval between scans of one radar; 0: unknown
+  MissingScanFiller missing_scans_;
   /// Empty scans for every radar when the radars have been silent too long.
   void fillMissingScans(Timestamp t);
   bool ahrs_trusted_ = true;
