@@ -53,7 +53,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.field("zero_rate_sigma_min", o.zero_rate_sigma_min);
   v.field("silent_radar_min_radars", o.silent_radar_min_radars);
   v.field("dynamic_init_gyro_bias_sigma", o.dynamic_init_gyro_bias_sigma);
-  v.field("dynamic_init_max_sigma", o.dynamic_init_max_sigma);
+  v.field("radar_moving_max_sigma", o.radar_moving_max_sigma);
   v.field("ahrs_max_tilt_error_deg", o.ahrs_max_tilt_error_deg);
   v.field("missing_scans_after_periods", o.missing_scans_after_periods);
   v.field("max_imu_gap_s", o.max_imu_gap_s);
@@ -67,7 +67,7 @@ std::string MrioEkfOptions::validate() const {
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
   if (!(dynamic_init_gyro_bias_sigma > 0.0)) return "dynamic_init_gyro_bias_sigma must be > 0";
-  if (!(dynamic_init_max_sigma > 0.0)) return "dynamic_init_max_sigma must be > 0";
+  if (!(radar_moving_max_sigma > 0.0)) return "radar_moving_max_sigma must be > 0";
   if (!(ahrs_max_tilt_error_deg > 0.0)) return "ahrs_max_tilt_error_deg must be > 0";
   if (!(standstill_rate_settle_s >= 0.0 && standstill_rate_lookahead_s >= 0.0))
     return "standstill_rate_settle_s and standstill_rate_lookahead_s must be >= 0";
@@ -292,10 +292,11 @@ void MrioEkf::processSlot() {
     verdict = Verdict::kNone;
     stats_.count("radar/moving_verdict_rejected");
   }
-  // Before initialisation there is no filter to judge it by: a solution too uncertain to start a
-  // moving filter (ghosts and people around a robot at rest) has no vote either.
-  if (verdict == Verdict::kMoving && !initialized() &&
-      !(ego.cov.diagonal().maxCoeff() < options_.dynamic_init_max_sigma * options_.dynamic_init_max_sigma)) {
+  // Nor has a solution too uncertain to start a moving filter (ghosts and people around a robot at
+  // rest): its own covariance lets it through the gate. Driving, the gated zero velocity still
+  // refuses a standstill the filter's velocity contradicts.
+  if (verdict == Verdict::kMoving &&
+      !(ego.cov.diagonal().maxCoeff() < options_.radar_moving_max_sigma * options_.radar_moving_max_sigma)) {
     verdict = Verdict::kNone;
     stats_.count("radar/uncertain_moving_verdict_ignored");
   }
@@ -415,7 +416,7 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
     return;
   }
   if (!radar) return;
-  const double max_var = options_.dynamic_init_max_sigma * options_.dynamic_init_max_sigma;
+  const double max_var = options_.radar_moving_max_sigma * options_.radar_moving_max_sigma;
   if (radar->status != EgoVelocityResult::Status::kOk ||
       radar->v_b.norm() <= options_.standstill.moving_speed ||
       !(radar->cov.diagonal().maxCoeff() < max_var)) {

@@ -444,7 +444,7 @@ TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {
 // metres per second with sigmas of metres per second, and two in a row agree within those sigmas.
 // They must neither start a moving filter nor veto the standstill: the filter initialises on the
 // standstill and ends within 0.1 m (measured 0.05 m: 0.4 s of gyro calibration). Started on the
-// ghosts (dynamic_init_max_sigma set out of the way), it starts at metres per second in a random
+// ghosts (radar_moving_max_sigma set out of the way), it starts at metres per second in a random
 // direction and its gyro bias learns the difference: measured 1.8 m off at the end.
 TEST(MrioEkf, GhostsAroundARobotAtRestDoNotStartAMovingFilter) {
   CircleRun run;
@@ -459,7 +459,7 @@ TEST(MrioEkf, GhostsAroundARobotAtRestDoNotStartAMovingFilter) {
   EXPECT_NE(r.notes.front().find("on a standstill"), std::string::npos) << r.notes.front();
   EXPECT_LT(r.final_error_2d, 0.1);
   MrioEkfOptions trusting;
-  trusting.dynamic_init_max_sigma = 1e9;
+  trusting.radar_moving_max_sigma = 1e9;
   const RunResult t = runEstimator("3d", run, so, rig, 1.5, trusting);
   std::cout << "ghosts at rest: final 2D error " << r.final_error_2d << " m; started on the ghosts "
             << t.final_error_2d << " m (" << t.notes.front() << ")\n";

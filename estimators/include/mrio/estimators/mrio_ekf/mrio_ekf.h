@@ -57,10 +57,11 @@ struct MrioEkfOptions {
   /// the filter coasts on the IMU through a pivot (0.3 m/s and 0.5 m in 8 s on simulated slopes).
   int silent_radar_min_radars = 3;
   double dynamic_init_gyro_bias_sigma = 0.02;  ///< [rad/s] when the run starts moving
-  /// [m/s] a radar velocity starts a moving filter only if each axis' sigma is below this: a robot at
-  /// rest whose scans hold only ghosts and people yields metres-per-second solutions with sigmas of
-  /// metres per second, and two of those agree with each other within their covariances.
-  double dynamic_init_max_sigma = 0.25;
+  /// [m/s] a radar velocity says "moving" (starts a moving filter, ends a standstill) only if each
+  /// axis' sigma is below this. A robot at rest whose scans hold only ghosts and people yields
+  /// metres-per-second solutions with sigmas of metres per second: two of those agree with each
+  /// other, and each passes the filter's gate, within their covariances.
+  double radar_moving_max_sigma = 0.25;
   /// [deg] the IMU's orientation is dropped for the run when its tilt differs from the gravity
   /// direction by more than this at the initial standstill (AHRS specs: ~0.5-1 deg)
   double ahrs_max_tilt_error_deg = 5.0;
