@@ -105,23 +105,39 @@ bool links(const std::vector<StaticTransform>& edges, const std::string& a, cons
   });
 }
 
-// The first transform of each /tf pair /tf_static lacks, over the first kTfFallbackSeconds of /tf
-// (bags whose recorder put the static transforms on /tf, e.g. tf1's static_transform_publisher).
+// The transform of each /tf pair /tf_static lacks, over the first kTfFallbackSeconds of /tf (bags
+// whose recorder put the static transforms on /tf, e.g. tf1's static_transform_publisher). A pair
+// that moves within that time (odom -> base_link) is no extrinsic and is left out.
 void readTfFallback(rosbag::Bag& bag, BagInventory* inv) {
   rosbag::View all(bag, rosbag::TopicQuery(detail::kTfTopic));
   if (all.size() == 0) return;
   const ros::Time begin = all.getBeginTime();
   const ros::Time end = begin + ros::Duration(kTfFallbackSeconds);
   rosbag::View view(bag, rosbag::TopicQuery(detail::kTfTopic), begin, end);
+  std::set<std::pair<std::string, std::string>> moving;
   for (const rosbag::MessageInstance& m : view) {
     tf2_msgs::TFMessage::ConstPtr msg = m.instantiate<tf2_msgs::TFMessage>();
     if (!msg) continue;
     for (const auto& tr : msg->transforms) {
       std::optional<StaticTransform> st = toTransform(tr);
       if (!st || st->parent == st->child) continue;  // an invalid one: a later one of the pair may do
-      if (links(inv->tf_static, st->parent, st->child) || links(inv->tf_fallback, st->parent, st->child))
+      if (links(inv->tf_static, st->parent, st->child)) continue;
+      const auto same_pair = [&](const StaticTransform& e) {
+        return e.parent == st->parent && e.child == st->child;
+      };
+      auto known = std::find_if(inv->tf_fallback.begin(), inv->tf_fallback.end(), same_pair);
+      if (known == inv->tf_fallback.end()) {
+        if (!links(inv->tf_fallback, st->parent, st->child) && !moving.count({st->parent, st->child}))
+          inv->tf_fallback.push_back(*st);
         continue;
-      inv->tf_fallback.push_back(*st);
+      }
+      // 1 mm or ~0.1 deg apart: the pair moves.
+      const Pose3& a = known->T_parent_child;
+      const Pose3& b = st->T_parent_child;
+      if ((a.p - b.p).norm() > 1e-3 || a.q.angularDistance(b.q) > 2e-3) {
+        moving.insert({st->parent, st->child});
+        inv->tf_fallback.erase(known);
+      }
     }
   }
 }

@@ -58,11 +58,26 @@ enum class Role { kImu, kRadar, kTrigger, kGroundTruth, kPressure };
 struct Route {
   Role role;
   int radar = -1;
-  // The previous message's header, to drop exact duplicates (a message written twice).
+  // The previous message's header and a fingerprint of its content, to drop exact duplicates (a
+  // message written twice), not distinct messages that share a header (sub-frames, batched IMU).
   bool has_last = false;
   Timestamp last_stamp = 0;
   std::uint32_t last_seq = 0;
+  std::uint64_t last_fingerprint = 0;
 };
+
+// FNV-1a over bytes, chained from `h`.
+std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h = 1469598103934665603ull) {
+  const auto* b = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  return h;
+}
+template <class... D>
+std::uint64_t fingerprintOf(const D&... values) {
+  std::uint64_t h = 1469598103934665603ull;
+  ((h = fnv1a(&values, sizeof(values), h)), ...);
+  return h;
+}
 
 // Record delays remembered per topic: their maximum bounds the header times still to come. A
 // window of messages (not all of them) so that one badly stamped message is forgotten soon.
@@ -139,14 +154,15 @@ struct BagReader::Impl {
   void observe(Timestamp t) { current->observe(record_msg - t); }
 
   // True (and counted under `key`) when the header repeats the previous message's of the route.
-  bool duplicate(Route& route, const std::string& key, const std_msgs::Header& h) {
+  bool duplicate(Route& route, const std::string& key, const std_msgs::Header& h, std::uint64_t fingerprint) {
     const Timestamp stamp = fromRosTime(h.stamp);
     // Stamp 0 with seq 0 says nothing about the message: never a duplicate.
-    const bool dup =
-        route.has_last && stamp == route.last_stamp && h.seq == route.last_seq && !(stamp == 0 && h.seq == 0);
+    const bool dup = route.has_last && stamp == route.last_stamp && h.seq == route.last_seq &&
+                     fingerprint == route.last_fingerprint && !(stamp == 0 && h.seq == 0);
     route.has_last = true;
     route.last_stamp = stamp;
     route.last_seq = h.seq;
+    route.last_fingerprint = fingerprint;
     if (dup) stats.count(key + "/duplicates_dropped");
     return dup;
   }
@@ -222,7 +238,7 @@ struct BagReader::Impl {
     RadarState& r = radars[static_cast<std::size_t>(radar)];
     const Timestamp stamp = fromRosTime(h.stamp) + config.radars[static_cast<std::size_t>(radar)].time_offset;
     observe(stamp);
-    if (duplicate(route, r.key + "/trigger", h)) return;
+    if (duplicate(route, r.key + "/trigger", h, 0)) return;  // a trigger is its header
     auto w = r.waiting_scans.find(h.seq);
     if (w != r.waiting_scans.end()) {
       RadarScan scan = std::move(w->second.scan);
@@ -260,7 +276,9 @@ struct BagReader::Impl {
     ImuSample s;
     s.t = fromRosTime(msg->header.stamp);
     observe(s.t);
-    if (duplicate(route, "imu", msg->header)) return;
+    const auto& a = msg->linear_acceleration;
+    const auto& w = msg->angular_velocity;
+    if (duplicate(route, "imu", msg->header, fingerprintOf(a.x, a.y, a.z, w.x, w.y, w.z))) return;
     s.accel_i = {msg->linear_acceleration.x, msg->linear_acceleration.y, msg->linear_acceleration.z};
     s.gyro_i = {msg->angular_velocity.x, msg->angular_velocity.y, msg->angular_velocity.z};
     if (!s.accel_i.allFinite() || !s.gyro_i.allFinite()) {
@@ -287,7 +305,11 @@ struct BagReader::Impl {
     const bool triggered = !rc.trigger_topic.empty();
     const Timestamp stamp = fromRosTime(msg->header.stamp);
     if (!triggered) observe(stamp + rc.time_offset);
-    if (duplicate(route, radars[static_cast<std::size_t>(radar)].key, msg->header)) return;
+    const std::size_t head = std::min<std::size_t>(msg->data.size(), 64);
+    const std::uint64_t fingerprint =
+        fnv1a(msg->data.data() + msg->data.size() - head, head,
+              fnv1a(msg->data.data(), head, fingerprintOf(msg->data.size(), msg->width, msg->height)));
+    if (duplicate(route, radars[static_cast<std::size_t>(radar)].key, msg->header, fingerprint)) return;
     std::string when = "t=" + formatTime(stamp);
     if (triggered) when += fmt::format(" (seq {}, record time {})", msg->header.seq, formatTime(record_now));
     detail::DecodedCloud decoded = detail::decodePointCloud(
@@ -315,7 +337,7 @@ struct BagReader::Impl {
     PressureSample s;
     s.t = fromRosTime(msg->header.stamp);
     observe(s.t);
-    if (duplicate(route, "pressure", msg->header)) return;
+    if (duplicate(route, "pressure", msg->header, fingerprintOf(msg->fluid_pressure, msg->variance))) return;
     s.pressure_pa = msg->fluid_pressure;
     s.variance_pa2 = msg->variance;
     // A barometer that reports nonsense is broken, not noisy: stop, naming the message.
@@ -356,7 +378,10 @@ struct BagReader::Impl {
     }
     pose.t = fromRosTime(header->stamp);
     observe(pose.t);
-    if (duplicate(route, "ground_truth", *header)) return;
+    if (duplicate(route, "ground_truth", *header,
+                  fingerprintOf(p->position.x, p->position.y, p->position.z, p->orientation.x,
+                                p->orientation.y, p->orientation.z, p->orientation.w)))
+      return;
     const Eigen::Quaterniond q(p->orientation.w, p->orientation.x, p->orientation.y, p->orientation.z);
     pose.T_wb.p = {p->position.x, p->position.y, p->position.z};
     if (!(q.norm() > 1e-6) || !std::isfinite(q.norm()) || !pose.T_wb.p.allFinite()) {
@@ -467,6 +492,8 @@ struct BagReader::Impl {
 
   // A topic that loses most of its messages makes the run meaningless: stop, saying why.
   void failIfMostlyLate(const Source& src) const {
+    // Ground truth and barometer are optional: losing them is a warning (notes()), not a failed run.
+    if (src.key == "ground_truth" || src.key == "pressure") return;
     const std::int64_t dropped = stats.counter(src.key + "/late_dropped");
     const std::int64_t total = dropped + stats.counter(src.passed);
     if (dropped >= kLateDropFailMin && static_cast<double>(dropped) > kLateDropFailFraction * total)
@@ -480,6 +507,11 @@ struct BagReader::Impl {
       const std::int64_t total = dropped + stats.counter(src.passed);
       if (dropped > 0 && static_cast<double>(dropped) > kLateDropWarnFraction * total)
         out.push_back("warning: " + lateText(src, dropped, total));
+      if (const std::int64_t dups = stats.counter(key + "/duplicates_dropped"); dups > 0)
+        out.push_back(
+            fmt::format("{}: dropped {} exact duplicate message{} (same header and content as the "
+                        "message before)",
+                        where(src.topic), dups, dups == 1 ? "" : "s"));
     }
     return out;
   }

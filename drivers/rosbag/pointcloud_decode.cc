@@ -157,6 +157,10 @@ DecodedCloud decodePointCloud(const CloudBuffer& cloud, const CloudFieldNames& n
   out.has_intensity = fi != nullptr;
   // Drivers publish empty scans with no fields at all: nothing to validate.
   if (n_points == 0) return out;
+  // A field the config names must be there: without it its intensity gate would silently be off.
+  if (!fi && !names.intensity.empty())
+    throw fail(fmt::format("no intensity field '{}' (the config's intensity_field); fields present: {}",
+                           names.intensity, describeFields(cloud.fields)));
   const std::uint64_t row_bytes = static_cast<std::uint64_t>(cloud.width) * cloud.point_step;
   if (cloud.row_step < row_bytes) {
     throw fail(fmt::format("row_step {} is smaller than width {} * point_step {}", cloud.row_step,

@@ -39,18 +39,24 @@ std::vector<SlotScan> RadarSlotAssembler::take(const Eigen::Vector3d& v_b_now,
 void MissingScanFiller::onScan(const RadarScan& scan) {
   if (scan.radar_id < 0 || scan.radar_id >= static_cast<int>(last_per_radar_.size())) return;
   Timestamp& last = last_per_radar_[static_cast<std::size_t>(scan.radar_id)];
-  if (last != 0 && scan.t > last) {
-    const double dt = toSeconds(scan.t - last);
-    // Smoothed, and only from plausible intervals: a dropped frame or a pause must not stretch it.
-    if (period_s_ == 0.0) {
-      period_s_ = dt;
-    } else if (dt < 2.0 * period_s_) {
-      period_s_ += 0.05 * (dt - period_s_);
+  const double dt = last != 0 && scan.t > last ? toSeconds(scan.t - last) : 0.0;
+  // Radars frame at 5 Hz or faster: a longer gap was a silence, not a frame interval.
+  constexpr double kMaxFrameIntervalS = 1.0;
+  if (dt > 0.0 && dt <= kMaxFrameIntervalS) {
+    if (intervals_s_.size() < kIntervals) {
+      intervals_s_.push_back(dt);
+    } else {
+      intervals_s_[next_interval_] = dt;
+      next_interval_ = (next_interval_ + 1) % kIntervals;
     }
+    std::vector<double> sorted = intervals_s_;
+    const std::size_t q = (sorted.size() * 9) / 10;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(q), sorted.end());
+    period_s_ = sorted[q];
   }
   last = scan.t;
   last_real_ = std::max(last_real_, scan.t);
-  last_filled_ = last_real_;
+  last_filled_ = std::max(last_filled_, last_real_);
 }
 
 std::vector<RadarScan> MissingScanFiller::due(Timestamp t) {
@@ -59,6 +65,7 @@ std::vector<RadarScan> MissingScanFiller::due(Timestamp t) {
   // Silent for long enough since the last real scan: from then on, one set per period.
   if (t - last_real_ < fromSeconds(after_periods_ * period_s_)) return out;
   const Timestamp period = fromSeconds(period_s_);
+  last_filled_ = std::max(last_filled_, t - period);  // no backdated burst
   for (Timestamp ts = last_filled_ + period; ts <= t; ts += period) {
     for (std::size_t j = 0; j < last_per_radar_.size(); ++j) {
       RadarScan empty;

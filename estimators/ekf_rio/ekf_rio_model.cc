@@ -170,7 +170,7 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
   // Without an intensity field there is nothing to gate on (the decoder fills in 0, which would
   // fail min_db for every point and leave the filter on the IMU alone).
   const bool gate_intensity = scan.has_intensity;
-  if (!gate_intensity && stats) stats->count("ekf_rio/scans_without_intensity");
+  if (!gate_intensity && stats && !scan.points.empty()) stats->count("ekf_rio/scans_without_intensity");
   for (const RadarPoint& p : scan.points) {
     if (!p.p_r.allFinite() || !std::isfinite(p.doppler)) continue;
     const double r = p.p_r.norm();

@@ -100,12 +100,17 @@ void MrioEkf::addImu(const ImuSample& raw) {
     return;
   }
   stats_.count("imu/samples");
+  // Across an IMU gap nothing says the robot stood still: no empty scans stand in for it.
+  if (last_imu_ && toSeconds(imu.t - last_imu_->t) > options_.max_imu_gap_s) missing_scans_.skipTo(imu.t);
   fillMissingScans(imu.t);
   standstill_.setGyroBias(stage1_.gyroBias(), initialized());
   standstill_.addImu(imu.t, imu.accel_b, imu.gyro_b);
   if (slots_.dueAt(imu.t)) processSlot();
+  // Slot processing or initialisation may just have found the IMU's orientation untrustworthy.
+  if (!ahrs_trusted_) imu.has_orientation = false;
   if (!initialized()) {
     tryInitialize(nullptr);
+    if (!ahrs_trusted_) imu.has_orientation = false;
     last_imu_ = imu;
     if (initialized()) t_filter_ = imu.t;
     return;
@@ -245,7 +250,10 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     if (taken) {
       const double sigma = r.sample_sigma > 0.0 ? r.sample_sigma : options_.stage1.zero_rate_sigma;
-      if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > 2.5)
+      // Zero-rate updates of one stop come every slot; a stop needs several seconds of driving to
+      // end and the next to settle, so updates further apart than this belong to separate stops.
+      constexpr double kSeparateStopsS = 2.5;
+      if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > kSeparateStopsS)
         ++gyro_calibration_.standstills;
       gyro_calibration_.last_t = t;
       gyro_calibration_.samples += r.count;
@@ -409,7 +417,10 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
                  how.str());
     if (!ahrs_note.empty()) notes_.push_back(ahrs_note);
     // The window's mean is the first gyro calibration (the zero-rate slots only start after it).
-    const double sigma = std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min);
+    // The same per-sample sigma the zero-rate slots use (applyPendingRates).
+    const double sigma = options_.zero_rate_sigma_min > 0.0
+                             ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
+                             : options_.stage1.zero_rate_sigma;
     if (standstill_.windowSamples() > 0 && sigma > 0.0) {
       gyro_calibration_ = {standstill_.windowSamples(), standstill_.windowSamples() / (sigma * sigma), 1, t};
     }

@@ -849,11 +849,16 @@ TEST(BagReader, ExactDuplicatesAreDroppedAndCounted) {
     }
     // Same stamp, next seq: not an exact duplicate, kept.
     w.writeImu("/imu", "imu", imuAt(sec(3.0 + 0.005 * 99)), 100);
+    // Same stamp and seq but other content (a driver that never sets seq and stamps a batch
+    // once): not a duplicate either, kept.
+    ImuSample other = imuAt(sec(3.0 + 0.005 * 99));
+    other.accel_i.x() += 0.01;
+    w.writeImu("/imu", "imu", other, 100);
   }
   RunStats stats;
   const auto messages = readAll(path, imuAndRadar(), &stats);
   EXPECT_TRUE(monotonic(messages));
-  EXPECT_EQ(only<ImuSample>(messages).size(), 101u);
+  EXPECT_EQ(only<ImuSample>(messages).size(), 102u);
   EXPECT_EQ(only<RadarScan>(messages).size(), 10u);
   EXPECT_EQ(stats.counter("imu/duplicates_dropped"), 100);
   EXPECT_EQ(stats.counter("radar0/duplicates_dropped"), 10);
@@ -941,13 +946,17 @@ TEST(BagInventory, TransformsOnlyOnTfAreAFallbackAssumedStatic) {
   {
     BagWriter w(path);
     w.writeTfStatic(sec(50.0), {{"base_link", "imu_link"}}, {T_bi});
-    // tf1-style recording: the radar mount is broadcast on /tf at 10 Hz, next to odometry.
+    // tf1-style recording: the radar mount is broadcast on /tf at 10 Hz, next to odometry (which
+    // moves: no extrinsic) and a mount that jumps after its first sample (not static either).
     for (int k = 0; k < 30; ++k) {
       Pose3 T_imu_moved = T_bi;
       T_imu_moved.p.x() += 1.0;  // on /tf_static already: /tf does not override it
-      w.writeTf(sec(50.0 + 0.1 * k),
-                {{"base_link", "radar"}, {"odom", "base_link"}, {"base_link", "imu_link"}},
-                {k == 0 ? T_br : T_br_later, T_ob, T_imu_moved});
+      Pose3 T_ob_now = T_ob;
+      T_ob_now.p.x() += 0.05 * k;
+      w.writeTf(
+          sec(50.0 + 0.1 * k),
+          {{"base_link", "radar"}, {"odom", "base_link"}, {"base_link", "imu_link"}, {"base_link", "mast"}},
+          {T_br, T_ob_now, T_imu_moved, k == 0 ? T_bc : T_br_later});
     }
     // First seen after kTfFallbackSeconds of /tf: not read (inspecting stays cheap).
     w.writeTf(sec(50.0 + kTfFallbackSeconds + 1.0), {{"base_link", "camera"}}, {T_bc});
@@ -956,7 +965,7 @@ TEST(BagInventory, TransformsOnlyOnTfAreAFallbackAssumedStatic) {
   }
   const BagInventory inv = inspectBag(path);
   ASSERT_EQ(inv.tf_static.size(), 1u);
-  ASSERT_EQ(inv.tf_fallback.size(), 2u);  // base_link -> radar, odom -> base_link
+  ASSERT_EQ(inv.tf_fallback.size(), 1u);  // base_link -> radar; odom and the mast move
   bool from_tf = true;
   const auto T_bi_got = lookupStatic(inv, "base_link", "imu_link", &from_tf);
   ASSERT_TRUE(T_bi_got);
@@ -964,14 +973,16 @@ TEST(BagInventory, TransformsOnlyOnTfAreAFallbackAssumedStatic) {
   EXPECT_FALSE(from_tf);
   const auto T_br_got = lookupStatic(inv, "base_link", "radar", &from_tf);
   ASSERT_TRUE(T_br_got);
-  EXPECT_TRUE(near(*T_br_got, T_br));  // the first transform of the pair
+  EXPECT_TRUE(near(*T_br_got, T_br));
   EXPECT_TRUE(from_tf);
   EXPECT_FALSE(lookupStatic(inv, "base_link", "camera"));
+  EXPECT_FALSE(lookupStatic(inv, "base_link", "odom"));
+  EXPECT_FALSE(lookupStatic(inv, "base_link", "mast"));
 
   std::vector<std::string> notes;
   resolveInput(inv, {}, &notes);
   EXPECT_THAT(notes, Contains(AllOf(HasSubstr("taken from /tf"), HasSubstr("assumed static"),
-                                    HasSubstr("base_link -> radar"), HasSubstr("odom -> base_link"))));
+                                    HasSubstr("base_link -> radar"), Not(HasSubstr("odom -> base_link")))));
 
   // Why a frame is not linked, for the caller's error message.
   EXPECT_THAT(unlinkedFrameHint(inv, "base_footprint", "radar"),

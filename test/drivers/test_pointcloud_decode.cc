@@ -178,6 +178,11 @@ TEST(PointCloudDecode, ErrorsNameFieldAndTime) {
   EXPECT_THAT(errorOf(c), HasSubstr("missing Doppler field (one of velocity, doppler, v_doppler_mps)"));
   EXPECT_THAT(errorOf(tiLayout(data, 2), {"radial_speed", ""}),
               HasSubstr("missing Doppler field 'radial_speed'"));
+  // An intensity field the config names but the cloud lacks: an error, not a gate silently off.
+  EXPECT_THAT(
+      errorOf(tiLayout(data, 2), {"", "snr_db"}),
+      HasSubstr("no intensity field 'snr_db' (the config's intensity_field); fields present: x, y, z, "
+                "intensity, velocity"));
 
   c = tiLayout(data, 2);
   c.fields[0].datatype = 9;

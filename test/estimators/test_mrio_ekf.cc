@@ -402,8 +402,9 @@ TEST(MrioEkf, InitialisesWhileMovingWhenThereIsNoStandstill) {
 
 // The run summary says how well standstills calibrated the yaw-rate bias: 6 s at rest, then the
 // circle. The calibrated time is the initialisation window (0.4 s) plus the standstill after it less
-// its trimmed edges (0.8 s settle, 0.6 s lookahead): ~4.5 s. At 200 Hz with 2e-4 rad/s/sqrt(Hz) the
-// per-sample scatter is 2.83e-3 rad/s, so ~800 samples bound the bias to ~1e-4 rad/s = 0.0057 deg/s. A note
+// its trimmed edges (0.8 s settle, 0.6 s lookahead): measured 4.9 s. At 200 Hz with 2e-4 rad/s/sqrt(Hz)
+// the per-sample scatter is 2.83e-3 rad/s, so ~980 samples bound the bias to ~9e-5 rad/s = 0.0052 deg/s,
+// which the test derives from the reported seconds. A note
 // that counted the wrong samples (all standstill IMU samples, or slots instead of samples) or forgot the
 // square root misses the 30 % band. Without a standstill the note must say there was no calibration.
 double numberAfter(const std::string& text, const std::string& key) {

@@ -157,8 +157,8 @@ RadarScan scanAt(double t, int radar) {
 }
 
 // Two radars at 10 Hz, then silence from 1.0 s. Nothing is filled before 3 periods of silence
-// (1.3 s); from then on one empty scan per radar per period, each set once. A dropped frame (a
-// 0.3 s interval) must not stretch the measured period.
+// (1.3 s); from then on one empty scan per radar per period, at the current time, each set once. A
+// dropped frame (a 0.3 s interval) must not stretch the measured period.
 TEST(MissingScanFiller, FillsOneSetPerPeriodOnceTheRadarsHaveBeenSilentLongEnough) {
   MissingScanFiller filler(3.0, 2);
   EXPECT_TRUE(filler.due(fromSeconds(5.0)).empty());  // no period measured yet
@@ -170,17 +170,39 @@ TEST(MissingScanFiller, FillsOneSetPerPeriodOnceTheRadarsHaveBeenSilentLongEnoug
   EXPECT_NEAR(filler.periodSeconds(), 0.1, 1e-6);
   EXPECT_TRUE(filler.due(fromSeconds(1.25)).empty());
   const std::vector<RadarScan> first = filler.due(fromSeconds(1.31));
-  ASSERT_EQ(first.size(), 6u);  // 1.103, 1.203, 1.303 for both radars
-  EXPECT_EQ(first.front().radar_id, 0);
+  ASSERT_EQ(first.size(), 2u);  // one set, not the backdated 1.103 and 1.203 ones
+  EXPECT_EQ(first[0].radar_id, 0);
   EXPECT_EQ(first[1].radar_id, 1);
-  EXPECT_NEAR(toSeconds(first.back().t), 1.303, 1e-9);
-  EXPECT_TRUE(first.back().points.empty());
-  EXPECT_TRUE(filler.due(fromSeconds(1.35)).empty());  // the 1.303 set is not repeated
+  EXPECT_NEAR(toSeconds(first[0].t), 1.31, 1e-9);
+  EXPECT_TRUE(first[0].points.empty());
+  EXPECT_TRUE(filler.due(fromSeconds(1.35)).empty());  // the 1.31 set is not repeated
   EXPECT_EQ(filler.due(fromSeconds(1.41)).size(), 2u);
-  // A real scan ends it: silence must last 3 periods again.
+  // A real scan ends it: silence must last 3 periods again. Its 0.5 s interval now counts as a frame
+  // interval (up to 1 s does), so the 90 % quantile of the 19 intervals is the 0.3 s one.
   filler.onScan(scanAt(1.5, 0));
-  EXPECT_TRUE(filler.due(fromSeconds(1.75)).empty());
-  EXPECT_EQ(filler.due(fromSeconds(1.81)).size(), 6u);
+  const double period = filler.periodSeconds();
+  EXPECT_NEAR(period, 0.3, 1e-6);
+  EXPECT_TRUE(filler.due(fromSeconds(1.5 + 3.0 * period - 0.01)).empty());
+  EXPECT_EQ(filler.due(fromSeconds(1.5 + 3.0 * period + 0.01)).size(), 2u);
+  // A long silence (a paused recording) yields one set, not one per missed period.
+  EXPECT_EQ(filler.due(fromSeconds(600.0)).size(), 2u);
+  // skipTo: nothing for the time skipped (an IMU gap), then one per period again.
+  filler.skipTo(fromSeconds(700.0));
+  EXPECT_TRUE(filler.due(fromSeconds(700.0 + period - 0.01)).empty());
+  EXPECT_EQ(filler.due(fromSeconds(700.0 + period + 0.01)).size(), 2u);
+}
+
+// A burst at start-up (three scans 5 ms apart) must not set a 5 ms period for good: the period is a
+// high quantile of recent intervals, so ten 10 Hz frames later it is 0.1 s and 0.2 s of silence is
+// nothing yet.
+TEST(MissingScanFiller, AStartupBurstDoesNotShrinkThePeriod) {
+  MissingScanFiller filler(3.0, 1);
+  for (double t : {0.0, 0.005, 0.010}) filler.onScan(scanAt(t, 0));
+  EXPECT_NEAR(filler.periodSeconds(), 0.005, 1e-9);
+  for (int k = 1; k <= 10; ++k) filler.onScan(scanAt(0.010 + 0.1 * k, 0));
+  EXPECT_NEAR(filler.periodSeconds(), 0.1, 1e-6);
+  EXPECT_TRUE(filler.due(fromSeconds(1.21)).empty());
+  EXPECT_EQ(filler.due(fromSeconds(1.32)).size(), 1u);
 }
 
 TEST(MissingScanFiller, OffWhenAfterPeriodsIsNotPositive) {

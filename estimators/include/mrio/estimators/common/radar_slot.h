@@ -4,6 +4,7 @@
 // the filter's prediction of the body velocity and rate at its own time, which lets the solve refer
 // every Doppler to one reference time (motion compensation inside the slot).
 #include <Eigen/Core>
+#include <algorithm>
 #include <vector>
 
 #include "mrio/core/types.h"
@@ -38,9 +39,11 @@ class RadarSlotAssembler {
 };
 
 /// Some drivers publish nothing, not an empty cloud, when clutter removal leaves no point (a robot
-/// at rest). Once no radar has reported for `after_periods` radar periods (the period measured from
-/// the scans), due() stands in one empty scan per radar per period, as such a driver would have
-/// sent, so a standstill is still seen. after_periods <= 0: never.
+/// at rest). Once no radar has reported for `after_periods` radar periods, due() stands in one empty
+/// scan per radar per period, as such a driver would have sent, so a standstill is still seen. The
+/// period is a high quantile of recent per-radar intervals up to 1 s: a startup burst or sub-frames
+/// cannot shrink it for good, silences do not stretch it. Never backdated: after a long silence one set, at
+/// the current time. after_periods <= 0: never.
 class MissingScanFiller {
  public:
   MissingScanFiller(double after_periods, int radar_count)
@@ -49,12 +52,17 @@ class MissingScanFiller {
   void onScan(const RadarScan& scan);
   /// The empty scans due by time t, oldest first.
   std::vector<RadarScan> due(Timestamp t);
+  /// Nothing is due for the time up to t (e.g. across an IMU gap, where no standstill is known).
+  void skipTo(Timestamp t) { last_filled_ = std::max(last_filled_, t); }
   double periodSeconds() const { return period_s_; }
 
  private:
+  static constexpr std::size_t kIntervals = 32;
   double after_periods_;
   std::vector<Timestamp> last_per_radar_;
-  double period_s_ = 0.0;  ///< smoothed interval between scans of one radar; 0: unknown yet
+  std::vector<double> intervals_s_;  ///< the latest kIntervals per-radar intervals (ring)
+  std::size_t next_interval_ = 0;
+  double period_s_ = 0.0;  ///< 90th percentile of intervals_s_; 0: unknown yet
   Timestamp last_real_ = 0, last_filled_ = 0;
 };
 

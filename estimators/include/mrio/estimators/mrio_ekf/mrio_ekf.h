@@ -112,6 +112,10 @@ class MrioEkf : public EstimatorBase {
 
  private:
   void processSlot();
+  /// Run-summary note: how well standstills calibrated the yaw-rate bias, and what it costs in heading.
+  std::string headingBudgetNote() const;
+  /// Empty scans for every radar when the radars have been silent too long.
+  void fillMissingScans(Timestamp t);
   void tryInitialize(const EgoVelocityResult* radar);
   void initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Eigen::Vector3d& v_b,
                     const Eigen::Vector3d& b_g, double gyro_bias_sigma, const std::string& how);
@@ -180,11 +184,7 @@ class MrioEkf : public EstimatorBase {
   std::int64_t imu_steps_ = 0;
   bool heading_note_added_ = false;
   MissingScanFiller missing_scans_;
-  /// Empty scans for every radar when the radars have been silent too long.
-  void fillMissingScans(Timestamp t);
   bool ahrs_trusted_ = true;
-  /// Run-summary note: how well standstills calibrated the yaw-rate bias, and what it costs in heading.
-  std::string headingBudgetNote() const;
 };
 
 }  // namespace mrio
