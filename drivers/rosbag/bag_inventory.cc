@@ -274,6 +274,13 @@ std::string unlinkedFrameHint(const BagInventory& inventory, const std::string& 
   return fmt::format("; '{}' and '{}' are in {} trees that no transform connects", body, other, where);
 }
 
+std::vector<std::string> groundTruthCandidates(const BagInventory& inventory) {
+  std::vector<std::string> out;
+  for (const BagTopicInfo* t : topicsOfType(inventory, {kPoseStampedType, kOdometryType}))
+    out.push_back(t->topic);
+  return out;
+}
+
 BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config,
                             std::vector<std::string>* notes) {
   auto note = [&](const std::string& text) {

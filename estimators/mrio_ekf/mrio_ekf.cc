@@ -249,7 +249,7 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
     const bool taken = stage1_.updateGatedZeroRate(r.gyro_sum / r.count, r.count, r.sample_sigma);
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     if (taken) {
-      const double sigma = r.sample_sigma > 0.0 ? r.sample_sigma : options_.stage1.zero_rate_sigma;
+      const double sigma = stage1_.zeroRateSampleSigma(r.sample_sigma);
       // Zero-rate updates of one stop come every slot; a stop needs several seconds of driving to
       // end and the next to settle, so updates further apart than this belong to separate stops.
       constexpr double kSeparateStopsS = 2.5;
@@ -303,8 +303,7 @@ void MrioEkf::processSlot() {
   // Nor has a solution too uncertain to start a moving filter (ghosts and people around a robot at
   // rest): its own covariance lets it through the gate. Driving, the gated zero velocity still
   // refuses a standstill the filter's velocity contradicts.
-  if (verdict == Verdict::kMoving &&
-      !(ego.cov.diagonal().maxCoeff() < options_.radar_moving_max_sigma * options_.radar_moving_max_sigma)) {
+  if (verdict == Verdict::kMoving && !certainEnoughToMove(ego)) {
     verdict = Verdict::kNone;
     stats_.count("radar/uncertain_moving_verdict_ignored");
   }
@@ -327,9 +326,7 @@ void MrioEkf::processSlot() {
     if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
   }
   if (standstill.velocity) {
-    const double rate_sigma = options_.zero_rate_sigma_min > 0.0
-                                  ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
-                                  : -1.0;
+    const double rate_sigma = standstillGyroSigma();
     if (record_slots_ && !slot_records_.empty()) slot_records_.back().zero_rate_sample_sigma = rate_sigma;
     if (gyro_count_ > 0)
       rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_), {gyro_sum_, gyro_count_, rate_sigma});
@@ -417,20 +414,15 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
                  how.str());
     if (!ahrs_note.empty()) notes_.push_back(ahrs_note);
     // The window's mean is the first gyro calibration (the zero-rate slots only start after it).
-    // The same per-sample sigma the zero-rate slots use (applyPendingRates).
-    const double sigma = options_.zero_rate_sigma_min > 0.0
-                             ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
-                             : options_.stage1.zero_rate_sigma;
+    const double sigma = stage1_.zeroRateSampleSigma(standstillGyroSigma());
     if (standstill_.windowSamples() > 0 && sigma > 0.0) {
       gyro_calibration_ = {standstill_.windowSamples(), standstill_.windowSamples() / (sigma * sigma), 1, t};
     }
     return;
   }
   if (!radar) return;
-  const double max_var = options_.radar_moving_max_sigma * options_.radar_moving_max_sigma;
   if (radar->status != EgoVelocityResult::Status::kOk ||
-      radar->v_b.norm() <= options_.standstill.moving_speed ||
-      !(radar->cov.diagonal().maxCoeff() < max_var)) {
+      radar->v_b.norm() <= options_.standstill.moving_speed || !certainEnoughToMove(*radar)) {
     moving_candidate_.reset();
     return;
   }
@@ -467,6 +459,15 @@ void MrioEkf::initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Ei
   t_filter_ = t;
   notes_.push_back(how);
   stats_.count("init/time_ns", t);
+}
+
+double MrioEkf::standstillGyroSigma() const {
+  return options_.zero_rate_sigma_min > 0.0 ? std::max(standstill_.gyroStdMax(), options_.zero_rate_sigma_min)
+                                            : -1.0;
+}
+
+bool MrioEkf::certainEnoughToMove(const EgoVelocityResult& radar) const {
+  return radar.cov.diagonal().maxCoeff() < options_.radar_moving_max_sigma * options_.radar_moving_max_sigma;
 }
 
 std::string MrioEkf::checkAhrsAgainstGravity(Timestamp t) {

@@ -172,8 +172,12 @@ Eigen::Matrix<double, 3, 12> BiasAwareEkf::zeroRateJacobian() const {
   return H;
 }
 
+double BiasAwareEkf::zeroRateSampleSigma(double sample_sigma) const {
+  return sample_sigma > 0.0 ? sample_sigma : options_.zero_rate_sigma;
+}
+
 double BiasAwareEkf::zeroRateVariance(int n_samples, double sample_sigma) const {
-  const double s = sample_sigma > 0.0 ? sample_sigma : options_.zero_rate_sigma;
+  const double s = zeroRateSampleSigma(sample_sigma);
   return s * s / n_samples;
 }
 

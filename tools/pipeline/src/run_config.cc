@@ -57,13 +57,6 @@ constexpr const char* kPoseStampedType = "geometry_msgs/PoseStamped";
 constexpr const char* kOdometryType = "nav_msgs/Odometry";
 constexpr const char* kCloudType = "sensor_msgs/PointCloud2";
 
-std::vector<std::string> groundTruthCandidates(const BagInventory& inventory) {
-  std::vector<std::string> out;
-  for (const BagTopicInfo& t : inventory.topics)
-    if (t.datatype == kPoseStampedType || t.datatype == kOdometryType) out.push_back(t.topic);
-  return out;
-}
-
 std::string stripSlash(const std::string& frame) {
   return !frame.empty() && frame.front() == '/' ? frame.substr(1) : frame;
 }

@@ -78,6 +78,10 @@ std::optional<Pose3> lookupStatic(const BagInventory& inventory, const std::stri
 std::string unlinkedFrameHint(const BagInventory& inventory, const std::string& body_frame,
                               const std::string& frame);
 
+/// The topics ground-truth discovery (ground_truth_topic "auto") chooses from: every
+/// geometry_msgs/PoseStamped or nav_msgs/Odometry topic, in inventory order.
+std::vector<std::string> groundTruthCandidates(const BagInventory& inventory);
+
 /// Fills the empty fields of `config` from the bag (zero-config discovery). Throws when
 /// discovery is ambiguous or impossible, naming the file and topic. Appends to `notes` one
 /// line per thing discovered.

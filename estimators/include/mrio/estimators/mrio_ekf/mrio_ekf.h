@@ -122,6 +122,12 @@ class MrioEkf : public EstimatorBase {
   void propagate(const BodyImu& imu);
   Eigen::Quaterniond outputAttitude() const;
   double headingMeasurement() const;
+  /// The gyro's per-sample scatter at the current standstill for zero-rate terms (the detector's,
+  /// floored at zero_rate_sigma_min); -1 when zero_rate_sigma_min <= 0 (stage1_.zeroRateSampleSigma resolves
+  /// it).
+  double standstillGyroSigma() const;
+  /// Every axis' sigma below radar_moving_max_sigma: certain enough to say "moving".
+  bool certainEnoughToMove(const EgoVelocityResult& radar) const;
   /// At the initial standstill: drops the IMU's orientation for the run if it contradicts gravity;
   /// returns the note saying so (empty when it is kept).
   std::string checkAhrsAgainstGravity(Timestamp t);

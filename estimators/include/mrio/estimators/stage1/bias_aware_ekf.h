@@ -93,6 +93,9 @@ class BiasAwareEkf {
   double zeroVelocityNis() const;
   double zeroVelocityNis(double sigma) const;
   double zeroRateNis(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0) const;
+  /// The per-sample sigma a zero-rate update applies: `sample_sigma`, or options().zero_rate_sigma
+  /// when it is <= 0.
+  double zeroRateSampleSigma(double sample_sigma) const;
 
   Eigen::Quaterniond q_wb() const { return q_wb_; }
   Vec3 v_w() const { return v_w_; }
