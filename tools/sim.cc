@@ -1,4 +1,6 @@
-// `mrio sim --scenario NAME --imu PROFILE [--radars N|list] [--seed S] [--duration-scale X] --out FILE.bag`
+// `mrio sim --scenario NAME --imu PROFILE [--radars N|list] [--radar-model FILE] [--seed S] [--duration-scale
+// X]
+//           --out FILE.bag`
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
@@ -14,7 +16,8 @@ namespace mrio {
 
 void registerSimCommand(CLI::App& app) {
   struct Args {
-    std::string scenario = "tunnel_loop", imu = "pixhawk", radars = "all", rig = "rig_six_radar.yaml", out;
+    std::string scenario = "tunnel_loop", imu = "pixhawk", radars = "all", rig = "rig_six_radar.yaml",
+                radar_model, out;
     std::uint64_t seed = 1;
     double duration_scale = 1.0;
     bool noise_free = false, no_people = false, no_ghosts = false, quiet = false;
@@ -35,6 +38,9 @@ void registerSimCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--rig", args->rig, "rig file (run-config YAML with radars and imu extrinsics)")
       ->capture_default_str();
+  cmd->add_option("--radar-model", args->radar_model,
+                  "radar model YAML overriding the TI IWR6843AOP defaults (any of: rate_hz, fov_*_deg, "
+                  "*_resolution, *_sigma*, dropout, max_points_*, multipath_rate, mirror_rate, ...)");
   cmd->add_option("--seed", args->seed, "random seed (geometry, motion, noise)")->capture_default_str();
   cmd->add_option("--duration-scale", args->duration_scale,
                   "scales the distance driven (loop laps, slope round trips, long length)")
@@ -58,6 +64,7 @@ void registerSimCommand(CLI::App& app) {
     o.people = !args->no_people;
     o.ghosts = !args->no_ghosts;
     o.threads = args->threads;
+    if (!args->radar_model.empty()) o.radar = sim::loadRadarModel(args->radar_model);
     std::string imu_path;
     o.imu = sim::loadNamedImuProfile(args->imu, &imu_path);
     const std::string rig_path = sim::findConfigFile(args->rig);

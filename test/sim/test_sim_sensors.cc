@@ -170,6 +170,41 @@ TEST(SimRadar, MeasurementsLookLikeTheSensor) {
   EXPECT_GT(phases.back() - phases.front(), 0.02);
 }
 
+// `mrio sim --radar-model FILE`: another radar (rate, Doppler bin) from a strict YAML file.
+TEST(SimRadar, RadarModelFromYaml) {
+  const RadarModelOptions o =
+      loadRadarModelFromString("rate_hz: 20\ndoppler_resolution: 0.25\n", "radar.yaml");
+  EXPECT_EQ(o.rate_hz, 20.0);
+  EXPECT_EQ(o.doppler_resolution, 0.25);
+  EXPECT_EQ(o.elevation_sigma_deg, RadarModelOptions{}.elevation_sigma_deg) << "unset keys keep defaults";
+  try {
+    loadRadarModelFromString("doppler_resolutoin: 0.25\n", "typo.yaml");
+    FAIL() << "unknown key accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("typo.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("doppler_resolutoin"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(loadRadarModelFromString("doppler_sigma: -0.1\n", "neg.yaml"), ConfigError);
+  EXPECT_THROW(loadRadarModelFromString("min_range: 5\nmax_range: 2\n", "ranges.yaml"), ConfigError);
+
+  SimOptions so = testing::baseOptions("tunnel_loop", 0.1);
+  so.radar = o;
+  const SimResult r = simulate(so);
+  std::vector<Timestamp> front;
+  std::size_t n = 0;
+  for (const SimScan& scan : r.scans) {
+    if (scan.radar == 0) front.push_back(scan.t);
+    for (const RadarPoint& p : scan.points) {
+      const double bins = p.doppler / 0.25;
+      EXPECT_NEAR(bins, std::round(bins), 1e-6);
+      ++n;
+    }
+  }
+  ASSERT_GT(front.size(), 50u);
+  EXPECT_GT(n, 500u);
+  EXPECT_NEAR(toSeconds(front.back() - front.front()) / static_cast<double>(front.size() - 1), 0.05, 0.002);
+}
+
 // People's points carry their own velocity: their Doppler disagrees with the static-world prediction.
 TEST(SimRadar, PeopleMoveOnTheirOwn) {
   const SimResult& r = testing::shortLoopNoiseFree();

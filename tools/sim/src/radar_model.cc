@@ -34,6 +34,24 @@ void visitOptions(OptionsVisitor& v, RadarModelOptions& o) {
   v.field("noise_free", o.noise_free);
 }
 
+std::string validateRadarModel(const RadarModelOptions& r) {
+  if (!(r.rate_hz > 0.5 && r.rate_hz <= 100.0)) return "radar model: rate_hz out of range";
+  if (!(r.min_range >= 0.0 && r.max_range > r.min_range)) return "radar model: ranges inconsistent";
+  if (!(r.fov_azimuth_deg > 0.0 && r.fov_azimuth_deg < 180.0))
+    return "radar model: fov_azimuth_deg out of range";
+  if (!(r.fov_elevation_deg > 0.0 && r.fov_elevation_deg < 180.0))
+    return "radar model: fov_elevation_deg out of range";
+  if (!(r.doppler_resolution > 0.0 && r.range_resolution > 0.0))
+    return "radar model: resolutions must be > 0";
+  if (!(r.dropout >= 0.0 && r.dropout < 1.0)) return "radar model: dropout must be in [0, 1)";
+  if (!(r.max_points_min >= 0 && r.max_points_max >= r.max_points_min))
+    return "radar model: point budget inconsistent";
+  for (double s : {r.jitter_sigma_s, r.range_sigma, r.azimuth_sigma_deg, r.elevation_sigma_deg,
+                   r.doppler_sigma, r.multipath_rate, r.mirror_rate})
+    if (!(s >= 0.0)) return "radar model: noise sigmas and ghost rates must be >= 0";
+  return "";
+}
+
 const char* pointKindName(PointKind k) {
   switch (k) {
     case PointKind::kStatic:

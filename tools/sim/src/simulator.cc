@@ -17,16 +17,7 @@ std::string validate(const SimOptions& o) {
     return "ground truth rate out of range";
   if (!(o.bias_history_rate_hz > 0.0)) return "bias history rate must be > 0";
   if (const std::string e = o.imu.validate(); !e.empty()) return "imu profile: " + e;
-  const RadarModelOptions& r = o.radar;
-  if (!(r.rate_hz > 0.5 && r.rate_hz <= 100.0)) return "radar rate_hz out of range";
-  if (!(r.min_range >= 0.0 && r.max_range > r.min_range)) return "radar ranges inconsistent";
-  if (!(r.fov_azimuth_deg > 0.0 && r.fov_azimuth_deg < 180.0)) return "radar fov_azimuth_deg out of range";
-  if (!(r.fov_elevation_deg > 0.0 && r.fov_elevation_deg < 180.0))
-    return "radar fov_elevation_deg out of range";
-  if (!(r.doppler_resolution > 0.0 && r.range_resolution > 0.0)) return "radar resolutions must be > 0";
-  if (!(r.dropout >= 0.0 && r.dropout < 1.0)) return "radar dropout must be in [0, 1)";
-  if (!(r.max_points_min >= 0 && r.max_points_max >= r.max_points_min))
-    return "radar point budget inconsistent";
+  if (const std::string e = validateRadarModel(o.radar); !e.empty()) return e;
   return "";
 }
 

@@ -40,6 +40,11 @@ struct RadarModelOptions {
   bool noise_free = false;      ///< exact positions and Doppler (no noise, no quantisation)
 };
 void visitOptions(OptionsVisitor& v, RadarModelOptions& o);
+/// Empty when valid, else what is wrong.
+std::string validateRadarModel(const RadarModelOptions& o);
+/// Strict YAML (keys as in visitOptions; missing keys keep their defaults). Throws naming file and key.
+RadarModelOptions loadRadarModel(const std::string& path);
+RadarModelOptions loadRadarModelFromString(const std::string& yaml, const std::string& name);
 
 enum class PointKind : std::uint8_t { kStatic = 0, kPerson = 1, kMultipath = 2, kMirror = 3 };
 const char* pointKindName(PointKind k);
