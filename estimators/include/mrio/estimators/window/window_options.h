@@ -33,13 +33,22 @@ struct WindowOptions {
   double doppler_sigma = 0.1;          ///< [m/s] per point: Doppler noise plus angle noise times speed
   std::string robust_loss = "cauchy";  ///< none | huber | cauchy, per point
   double robust_scale = 2.0;           ///< in sigmas
-  double doppler_gate = 0.5;           ///< [m/s] points this far from the front end's prediction are dropped
+  /// [m/s] points this far from the front end's prediction are dropped. ~3 sigma of a point's
+  /// Doppler at ground-robot speeds (noise, bin, angle noise x speed). Against 0.5 (the Cauchy loss
+  /// alone for what lies between): mean 2D on 20 simulated runs 0.202 -> 0.185 m, closed-loop 2D on
+  /// the shared handheld recording 0.154 -> 0.087 m. Raise it for platforms much faster than 1 m/s.
+  double doppler_gate = 0.2;
   /// per_point: one robust row per point (exact robust cost); compressed: a slot's rows reduced to
   /// six with robust weights refreshed at every solve (IRLS; same minimiser, ~10x fewer rows).
   std::string doppler_factor = "compressed";
-  /// compressed: correct for the angle noise of the directions (the front end's azimuth_sigma and
-  /// elevation_sigma) and treat binned Doppler values as intervals (its doppler_bin_sigma).
-  bool errors_in_variables = true;
+  /// Binned Doppler values are always treated as intervals (the front end's doppler_bin_sigma).
+  /// errors_in_variables also corrects the normal equations for the directions' angle noise (its
+  /// azimuth_sigma, elevation_sigma). Off by default: the correction needs the true angle noise and
+  /// enough spread of directions; with 5 deg elevation noise it over-corrected (the window read the
+  /// radar speed 0.1-0.2 % faster than without it, and a lone 45-deg-tilted radar's ego-velocity
+  /// swung from -4.5 % to +6 %); on 20 simulated runs turning it off lowered the mean 2D in every group
+  /// (mean 0.229 -> 0.202 m; VN-100 slopes 0.304 -> 0.254 m).
+  bool errors_in_variables = false;
   // Other terms
   double ahrs_tilt_sigma = 0.05;      ///< [rad] AHRS roll/pitch per slot (<= 0: not used)
   double zero_velocity_sigma = 0.01;  ///< [m/s] while the front end reports a standstill
