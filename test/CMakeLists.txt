@@ -24,3 +24,15 @@ mrio_add_test_suite(test_end_to_end end_to_end mrio_pipeline mrio_sim)
 add_subdirectory(fuzz)
 mrio_add_test_suite(test_sim sim mrio_sim mrio_drivers mrio_ros::rosbag)
 mrio_add_test_suite(test_pipeline pipeline mrio_pipeline)
+
+# The live node on a real ROS master (roscore, rosbag play), against the offline run of the same
+# bag. Skipped (exit 77) where Debian's python3-roslaunch / python3-rosbag are missing; serial
+# because the player runs at 4x real time.
+if(TARGET mrio_node)
+  foreach(est mrio-ekf mrio-window)
+    add_test(NAME LiveNode.${est}.OnAMasterMatchesTheOfflineRun
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ros/test_live_node.sh $<TARGET_FILE:mrio> $<TARGET_FILE:mrio_node> ${est})
+    set_tests_properties(LiveNode.${est}.OnAMasterMatchesTheOfflineRun PROPERTIES
+      SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+  endforeach()
+endif()

@@ -4,6 +4,7 @@
 #include <ros/serialization.h>
 #include <rosbag/view.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <sstream>
@@ -108,6 +109,32 @@ CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg) {
   c.data = msg.data.data();
   c.size = msg.data.size();
   return c;
+}
+
+bool imuSampleOf(const sensor_msgs::Imu& msg, ImuSample* out) {
+  ImuSample& s = *out;
+  s.t = fromRosTime(msg.header.stamp);
+  s.accel_i = {msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z};
+  s.gyro_i = {msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z};
+  if (!s.accel_i.allFinite() || !s.gyro_i.allFinite()) return false;
+  const auto& q = msg.orientation;
+  const Eigen::Quaterniond quat(q.w, q.x, q.y, q.z);
+  s.has_orientation = std::abs(quat.norm() - 1.0) <= 1e-3 && msg.orientation_covariance[0] != -1.0;
+  s.q_wi = s.has_orientation ? quat.normalized() : Eigen::Quaterniond::Identity();
+  return true;
+}
+
+RadarScan radarScanOf(const sensor_msgs::PointCloud2& msg, const RadarTopicConfig& radar, int radar_id,
+                      const std::string& where, const std::string& when, std::int64_t* nonfinite) {
+  DecodedCloud decoded =
+      decodePointCloud(cloudBufferOf(msg), {radar.doppler_field, radar.intensity_field}, where, when);
+  if (nonfinite) *nonfinite = decoded.nonfinite;
+  RadarScan scan;
+  scan.t = fromRosTime(msg.header.stamp) + radar.time_offset;
+  scan.radar_id = radar_id;
+  scan.points = std::move(decoded.points);
+  scan.has_intensity = decoded.has_intensity;
+  return scan;
 }
 
 sensor_msgs::PointCloud2::ConstPtr firstCloud(rosbag::Bag& bag, const std::string& path,

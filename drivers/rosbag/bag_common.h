@@ -3,6 +3,7 @@
 #include <ros/time.h>
 #include <rosbag/bag.h>
 #include <rosbag/message_instance.h>
+#include <sensor_msgs/Imu.h>
 #include <sensor_msgs/PointCloud2.h>
 
 #include <cstdint>
@@ -12,6 +13,8 @@
 #include <string>
 
 #include "mrio/core/time.h"
+#include "mrio/core/types.h"
+#include "mrio/drivers/bag_reader.h"
 #include "pointcloud_decode.h"
 
 namespace mrio::detail {
@@ -53,6 +56,15 @@ std::optional<RawHeader> readLeadingHeader(const rosbag::MessageInstance& m);
 
 /// Borrows `msg.data`: the buffer lives as long as `msg`.
 CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg);
+
+// Message conversions shared by the bag reader and the live node.
+/// The sample of an Imu message (orientation only when the driver set one: a zero quaternion or
+/// covariance[0] == -1, REP-145's "unknown", means none); false when a rate or force is not finite.
+bool imuSampleOf(const sensor_msgs::Imu& msg, ImuSample* out);
+/// The scan of a PointCloud2 of radar `radar_id` at stamp + the radar's time offset. `where` and
+/// `when` name the topic and time in errors; non-finite points are dropped and counted.
+RadarScan radarScanOf(const sensor_msgs::PointCloud2& msg, const RadarTopicConfig& radar, int radar_id,
+                      const std::string& where, const std::string& when, std::int64_t* nonfinite);
 
 /// The first message on `topic` that has fields or points: drivers publish empty scans with no
 /// fields, which say nothing about the layout. The first message when none has any; null when

@@ -274,23 +274,14 @@ struct BagReader::Impl {
       throw std::runtime_error(
           fmt::format("{}: type {} is not {}", where(m.getTopic()), m.getDataType(), detail::kImuType));
     ImuSample s;
-    s.t = fromRosTime(msg->header.stamp);
+    const bool finite = detail::imuSampleOf(*msg, &s);
     observe(s.t);
     const auto& a = msg->linear_acceleration;
     const auto& w = msg->angular_velocity;
     if (duplicate(route, "imu", msg->header, fingerprintOf(a.x, a.y, a.z, w.x, w.y, w.z))) return;
-    s.accel_i = {msg->linear_acceleration.x, msg->linear_acceleration.y, msg->linear_acceleration.z};
-    s.gyro_i = {msg->angular_velocity.x, msg->angular_velocity.y, msg->angular_velocity.z};
-    if (!s.accel_i.allFinite() || !s.gyro_i.allFinite()) {
+    if (!finite) {
       stats.count("imu/nonfinite_dropped");
       return;
-    }
-    const auto& q = msg->orientation;
-    const Eigen::Quaterniond quat(q.w, q.x, q.y, q.z);
-    // Zero quaternion (no AHRS) or covariance[0] == -1 (REP-145 "unknown") mean no orientation.
-    if (std::abs(quat.norm() - 1.0) <= 1e-3 && msg->orientation_covariance[0] != -1.0) {
-      s.has_orientation = true;
-      s.q_wi = quat.normalized();
     }
     push(s.t, s);
   }
@@ -312,15 +303,10 @@ struct BagReader::Impl {
     if (duplicate(route, radars[static_cast<std::size_t>(radar)].key, msg->header, fingerprint)) return;
     std::string when = "t=" + formatTime(stamp);
     if (triggered) when += fmt::format(" (seq {}, record time {})", msg->header.seq, formatTime(record_now));
-    detail::DecodedCloud decoded = detail::decodePointCloud(
-        detail::cloudBufferOf(*msg), {rc.doppler_field, rc.intensity_field}, where(m.getTopic()), when);
     RadarState& r = radars[static_cast<std::size_t>(radar)];
-    stats.count(r.key + "/nan_points", decoded.nonfinite);
-    RadarScan scan;
-    scan.t = stamp + rc.time_offset;  // replaced by the trigger's time when triggered
-    scan.radar_id = radar;
-    scan.points = std::move(decoded.points);
-    scan.has_intensity = decoded.has_intensity;
+    std::int64_t nonfinite = 0;
+    RadarScan scan = detail::radarScanOf(*msg, rc, radar, where(m.getTopic()), when, &nonfinite);
+    stats.count(r.key + "/nan_points", nonfinite);  // scan.t is replaced by the trigger's time when triggered
     if (triggered) {
       onScan(radar, msg->header.seq, std::move(scan));
     } else {

@@ -29,3 +29,17 @@ if(MrioRos_FOUND AND NOT TARGET mrio_ros::rosbag)
   set_target_properties(mrio_ros::rosbag PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES
     "${MRIO_ROSBAG_INCLUDE_DIR};${MRIO_PLUGINLIB_INCLUDE_DIR};${MRIO_CLASS_LOADER_INCLUDE_DIR};${MRIO_RCPPUTILS_INCLUDE_DIR};${MRIO_RCUTILS_INCLUDE_DIR};${MRIO_AMENT_INCLUDE_DIR}")
 endif()
+
+# Optional: roscpp for the live node (drivers/ros_node). Debian: libroscpp-dev.
+find_path(MRIO_ROSCPP_INCLUDE_DIR ros/node_handle.h)
+find_library(MRIO_ROS_LIB_roscpp roscpp)
+find_library(MRIO_ROS_LIB_rosconsole rosconsole)
+find_library(MRIO_ROS_LIB_xmlrpcpp xmlrpcpp)
+if(MrioRos_FOUND AND MRIO_ROSCPP_INCLUDE_DIR AND MRIO_ROS_LIB_roscpp AND MRIO_ROS_LIB_rosconsole
+   AND MRIO_ROS_LIB_xmlrpcpp AND NOT TARGET mrio_ros::roscpp)
+  add_library(mrio_ros::roscpp INTERFACE IMPORTED)
+  set_target_properties(mrio_ros::roscpp PROPERTIES
+    INTERFACE_INCLUDE_DIRECTORIES "${MRIO_ROSCPP_INCLUDE_DIR}"
+    INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${MRIO_ROSCPP_INCLUDE_DIR}"
+    INTERFACE_LINK_LIBRARIES "mrio_ros::rosbag;${MRIO_ROS_LIB_roscpp};${MRIO_ROS_LIB_rosconsole};${MRIO_ROS_LIB_xmlrpcpp}")
+endif()

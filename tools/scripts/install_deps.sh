@@ -11,6 +11,7 @@ PACKAGES=(
   librosbag-storage-dev libsensor-msgs-dev libgeometry-msgs-dev libtf2-msgs-dev
   libnav-msgs-dev libstd-msgs-dev pluginlib-dev libclass-loader-dev librcpputils-dev
   libament-index-cpp-dev
+  libroscpp-dev python3-roslaunch python3-rosbag
   python3-matplotlib python3-numpy
 )
 missing=()

@@ -1,0 +1,51 @@
+#pragma once
+// Live input in measurement-time order, without ROS types. Each stream (one topic) delivers its
+// messages in order but the streams interleave with their own transport delays. A message is
+// released once every stream has delivered something at least as late, or once it is max_delay
+// older than the newest message of any stream: a silent stream (a radar that publishes nothing
+// while its clutter removal sees nothing, a dead sensor) must not stall the others.
+#include <cstdint>
+#include <vector>
+
+#include "mrio/drivers/bag_reader.h"
+
+namespace mrio {
+
+/// Header time of a message of any kind.
+Timestamp messageTime(const BagMessage& message);
+
+class LiveMerger {
+ public:
+  LiveMerger(int streams, double max_delay_s);
+  /// Queues a message of `stream`; false (and counted in dropped()) when it is older than a
+  /// message already released, which the estimators could not take any more.
+  bool push(int stream, BagMessage message);
+  /// The next message that may be released; false when none may yet.
+  bool pop(BagMessage* out);
+  /// The next message whatever the streams say (end of input); false when empty.
+  bool drain(BagMessage* out);
+  std::int64_t dropped() const { return dropped_; }
+  std::size_t queued() const { return heap_.size(); }
+
+ private:
+  struct Entry {
+    Timestamp t;
+    std::uint64_t order;  ///< arrival order: ties keep it
+    BagMessage message;
+  };
+  struct Later {
+    bool operator()(const Entry& a, const Entry& b) const {
+      return a.t != b.t ? a.t > b.t : a.order > b.order;
+    }
+  };
+  bool take(BagMessage* out);
+  std::vector<Entry> heap_;        ///< std::push_heap / pop_heap with Later: the earliest on top
+  std::vector<Timestamp> newest_;  ///< per stream, kNever until it delivered
+  Timestamp newest_any_;
+  Timestamp released_;
+  Timestamp max_delay_;
+  std::uint64_t order_ = 0;
+  std::int64_t dropped_ = 0;
+};
+
+}  // namespace mrio

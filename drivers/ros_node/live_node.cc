@@ -1,0 +1,338 @@
+#include "live_node.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <nav_msgs/Odometry.h>
+#include <rosbag/bag.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+#include "bag_common.h"
+#include "mrio/core/options_visitor.h"
+#include "mrio/estimators/factory/factory.h"
+
+namespace mrio {
+
+namespace fs = std::filesystem;
+
+namespace {
+constexpr int kImuStream = 0;
+
+geometry_msgs::Quaternion toMsg(const Eigen::Quaterniond& q) {
+  geometry_msgs::Quaternion m;
+  m.x = q.x();
+  m.y = q.y();
+  m.z = q.z();
+  m.w = q.w();
+  return m;
+}
+}  // namespace
+
+LiveNode::LiveNode(ros::NodeHandle& nh, const LiveNodeOptions& options) : nh_(nh), options_(options) {
+  config_ = options_.config_path.empty() ? RunConfig{} : loadRunConfig(options_.config_path);
+  if (!options_.estimator.empty()) config_.estimator = options_.estimator;
+  if (const std::string e = validate(config_.estimators); !e.empty())
+    throw std::runtime_error(config_.source + ": " + e);
+  if (!(options_.max_delay_s >= 0.0) || !(options_.probe_s >= 0.0) || !(options_.probe_timeout_s > 0.0))
+    throw std::invalid_argument("~max_delay, ~probe and ~probe_timeout must be >= 0 (timeout > 0)");
+  odom_pub_ = nh_.advertise<nav_msgs::Odometry>("mrio/odometry", 100);
+  smoothed_pub_ = nh_.advertise<nav_msgs::Odometry>("mrio/odometry_smoothed", 100);
+  if (options_.publish_tf) tf_pub_ = nh_.advertise<tf2_msgs::TFMessage>("/tf", 100);
+  subscribers_.push_back(nh_.subscribe<tf2_msgs::TFMessage>(
+      detail::kTfStaticTopic, 100,
+      boost::function<void(const tf2_msgs::TFMessage::ConstPtr&)>([this](const auto& m) { onTfStatic(m); })));
+  if (!config_.input.imu_topic.empty()) subscribe(config_.input.imu_topic, detail::kImuType);
+  for (const RadarSetup& r : config_.radars) {
+    if (!r.input.trigger_topic.empty())
+      throw std::runtime_error(
+          fmt::format("{}: radar topic {} has a trigger_topic: scans paired with trigger "
+                      "headers by seq are supported for recordings (mrio run) only",
+                      config_.source, r.input.topic));
+    subscribe(r.input.topic, detail::kCloudType);
+  }
+  if (!config_.input.pressure_topic.empty())
+    subscribe(config_.input.pressure_topic, detail::kFluidPressureType);
+}
+
+void LiveNode::subscribe(const std::string& topic, const std::string& datatype) {
+  if (subscribed_.count(topic)) return;
+  subscribed_[topic] = datatype;
+  const ros::TransportHints hints = ros::TransportHints().tcpNoDelay();
+  if (datatype == detail::kImuType) {
+    subscribers_.push_back(nh_.subscribe<sensor_msgs::Imu>(
+        topic, 4000,
+        boost::function<void(const ImuPtr&)>([this, topic](const ImuPtr& m) { onImu(topic, m); }),
+        ros::VoidConstPtr(), hints));
+  } else if (datatype == detail::kCloudType) {
+    subscribers_.push_back(nh_.subscribe<sensor_msgs::PointCloud2>(
+        topic, 1000,
+        boost::function<void(const CloudPtr&)>([this, topic](const CloudPtr& m) { onCloud(topic, m); }),
+        ros::VoidConstPtr(), hints));
+  } else {
+    subscribers_.push_back(nh_.subscribe<sensor_msgs::FluidPressure>(
+        topic, 1000,
+        boost::function<void(const PressurePtr&)>([this](const PressurePtr& m) { onPressure(m); }),
+        ros::VoidConstPtr(), hints));
+  }
+  ROS_INFO("mrio: subscribed to %s (%s)", topic.c_str(), datatype.c_str());
+}
+
+// Topics the config leaves to discovery: every advertised Imu (when imu_topic is unset) and
+// PointCloud2 (when no radar is listed). resolveRun then applies the recording rules to them.
+void LiveNode::discoverTopics() {
+  const bool want_imu = config_.input.imu_topic.empty(), want_clouds = config_.radars.empty();
+  if (!want_imu && !want_clouds) return;
+  ros::master::V_TopicInfo topics;
+  if (!ros::master::getTopics(topics)) return;
+  for (const ros::master::TopicInfo& t : topics) {
+    if ((want_imu && t.datatype == detail::kImuType) || (want_clouds && t.datatype == detail::kCloudType))
+      subscribe(t.name, t.datatype);
+  }
+}
+
+bool LiveNode::probeComplete(std::string* missing) const {
+  std::vector<std::string> waiting;
+  for (const auto& [topic, type] : subscribed_)
+    if (!probe_counts_.count(topic)) waiting.push_back(topic + " (" + type + ")");
+  if (!first_imu_) waiting.push_back("any sensor_msgs/Imu topic");
+  if (std::none_of(subscribed_.begin(), subscribed_.end(),
+                   [](const auto& s) { return s.second == detail::kCloudType; }))
+    waiting.push_back("any sensor_msgs/PointCloud2 topic");
+  *missing = fmt::format("{}", fmt::join(waiting, ", "));
+  return waiting.empty() && toSeconds(*last_imu_ - *first_imu_) >= options_.probe_s;
+}
+
+void LiveNode::resolve() {
+  // The first messages as a bag, so that the rig is resolved by the code that resolves recordings.
+  const fs::path probe =
+      fs::temp_directory_path() / fmt::format("mrio_node_first_messages_{}.bag", ::getpid());
+  const ros::Time t0 = ros::Time().fromNSec(static_cast<std::uint64_t>(*first_imu_));
+  {
+    std::lock_guard<std::mutex> lock(detail::bagLifecycleMutex());  // held until ~Bag (see bag_common.h)
+    rosbag::Bag bag;
+    bag.open(probe.string(), rosbag::bagmode::Write);
+    for (const auto& tf : tf_static_) bag.write(detail::kTfStaticTopic, t0, *tf);
+    for (const Probed& p : probed_) {
+      if (p.imu) bag.write(p.topic, p.imu->header.stamp.isZero() ? t0 : p.imu->header.stamp, *p.imu);
+      if (p.cloud) bag.write(p.topic, p.cloud->header.stamp.isZero() ? t0 : p.cloud->header.stamp, *p.cloud);
+      if (p.pressure)
+        bag.write(p.topic, p.pressure->header.stamp.isZero() ? t0 : p.pressure->header.stamp, *p.pressure);
+    }
+    bag.close();
+  }
+  try {
+    const BagInventory inventory = inspectBag(probe.string());
+    run_ =
+        resolveRun(config_, inventory,
+                   "set input.ground_truth_topic in the node's config (~config); the node does not use it");
+  } catch (const std::exception& e) {
+    std::error_code ec;
+    fs::remove(probe, ec);
+    throw std::runtime_error(
+        fmt::format("live input (first messages recorded to {}): {}", probe.string(), e.what()));
+  }
+  std::error_code ec;
+  fs::remove(probe, ec);
+  for (const RadarTopicConfig& r : run_->input.radars)
+    if (!r.trigger_topic.empty())
+      throw std::runtime_error(
+          fmt::format("live input: scans on {} have header.stamp 0 and need trigger headers ({}): supported "
+                      "for recordings "
+                      "(mrio run) only",
+                      r.topic, r.trigger_topic));
+  imu_topic_ = run_->input.imu_topic;
+  pressure_topic_ = run_->input.pressure_topic;
+  for (std::size_t i = 0; i < run_->input.radars.size(); ++i)
+    radar_ids_[run_->input.radars[i].topic] = static_cast<int>(i);
+  estimator_ = createEstimator(config_.estimator, config_.estimators, run_->rig);
+  merger_ = std::make_unique<LiveMerger>(
+      1 + static_cast<int>(radar_ids_.size()) + (pressure_topic_.empty() ? 0 : 1), options_.max_delay_s);
+  for (const std::string& n : run_->notes) ROS_INFO("mrio: %s", n.c_str());
+  ROS_INFO("mrio: running %s; effective config: %s", config_.estimator.c_str(),
+           effectiveConfigJson(config_, *run_).c_str());
+  resolved_ = true;
+  std::vector<Probed> replay;
+  replay.swap(probed_);
+  for (const Probed& p : replay) {
+    if (p.imu) onImu(p.topic, p.imu);
+    if (p.cloud) onCloud(p.topic, p.cloud);
+    if (p.pressure) onPressure(p.pressure);
+  }
+}
+
+void LiveNode::onImu(const std::string& topic, const ImuPtr& msg) {
+  if (!resolved_) {
+    probed_.push_back({topic, msg, nullptr, nullptr});
+    ++probe_counts_[topic];
+    const Timestamp t = detail::fromRosTime(msg->header.stamp);
+    if (!first_imu_) first_imu_ = t;
+    last_imu_ = std::max(t, last_imu_.value_or(t));
+    return;
+  }
+  if (topic != imu_topic_) return;
+  ImuSample s;
+  if (!detail::imuSampleOf(*msg, &s)) {
+    ++imu_nonfinite_;
+    return;
+  }
+  feed(kImuStream, s);
+}
+
+void LiveNode::onCloud(const std::string& topic, const CloudPtr& msg) {
+  if (!resolved_) {
+    probed_.push_back({topic, nullptr, msg, nullptr});
+    ++probe_counts_[topic];
+    return;
+  }
+  const auto it = radar_ids_.find(topic);
+  if (it == radar_ids_.end()) return;
+  const RadarTopicConfig& rc = run_->input.radars[static_cast<std::size_t>(it->second)];
+  try {
+    std::int64_t nonfinite = 0;
+    RadarScan scan =
+        detail::radarScanOf(*msg, rc, it->second, "topic " + topic,
+                            "t=" + formatTime(detail::fromRosTime(msg->header.stamp)), &nonfinite);
+    nan_points_ += nonfinite;
+    feed(1 + it->second, std::move(scan));
+  } catch (const std::exception& e) {  // one bad cloud is dropped, not the run
+    ROS_ERROR_THROTTLE(1.0, "mrio: dropped a cloud: %s", e.what());
+  }
+}
+
+void LiveNode::onPressure(const PressurePtr& msg) {
+  if (!resolved_) {
+    probed_.push_back(
+        {pressure_topic_.empty() ? config_.input.pressure_topic : pressure_topic_, nullptr, nullptr, msg});
+    ++probe_counts_[config_.input.pressure_topic];
+    return;
+  }
+  if (!std::isfinite(msg->fluid_pressure) || !(msg->fluid_pressure > 0.0)) return;
+  PressureSample p;
+  p.t = detail::fromRosTime(msg->header.stamp);
+  p.pressure_pa = msg->fluid_pressure;
+  p.variance_pa2 = msg->variance;
+  feed(1 + static_cast<int>(radar_ids_.size()), p);
+}
+
+void LiveNode::onTfStatic(const tf2_msgs::TFMessage::ConstPtr& msg) {
+  if (!resolved_) tf_static_.push_back(msg);
+}
+
+void LiveNode::feed(int stream, BagMessage message) {
+  if (!merger_->push(stream, std::move(message)))
+    ROS_WARN_THROTTLE(1.0,
+                      "mrio: dropped %ld messages that arrived after later ones had been processed "
+                      "(raise ~max_delay)",
+                      static_cast<long>(merger_->dropped()));
+  process(false);
+}
+
+void LiveNode::process(bool drain) {
+  BagMessage m;
+  while (drain ? merger_->drain(&m) : merger_->pop(&m)) {
+    if (const auto* imu = std::get_if<ImuSample>(&m))
+      estimator_->addImu(*imu);
+    else if (const auto* scan = std::get_if<RadarScan>(&m))
+      estimator_->addRadarScan(*scan);
+    else if (const auto* p = std::get_if<PressureSample>(&m))
+      estimator_->addPressure(*p);
+  }
+  for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
+}
+
+void LiveNode::publish(const EstimatorOutput& out) {
+  const NavState& s = out.state;
+  (out.smoothed ? smoothed_ : realtime_).push_back({s.t, Pose3{s.q_wb, s.p_wb}});
+  nav_msgs::Odometry odom;
+  odom.header.stamp = detail::toRosTime(s.t, "output state");
+  odom.header.frame_id = options_.odom_frame;
+  odom.child_frame_id = config_.body_frame;
+  odom.pose.pose.position.x = s.p_wb.x();
+  odom.pose.pose.position.y = s.p_wb.y();
+  odom.pose.pose.position.z = s.p_wb.z();
+  odom.pose.pose.orientation = toMsg(s.q_wb);
+  odom.twist.twist.linear.x = s.v_b.x();
+  odom.twist.twist.linear.y = s.v_b.y();
+  odom.twist.twist.linear.z = s.v_b.z();
+  odom.twist.twist.angular.x = s.omega_b.x();
+  odom.twist.twist.angular.y = s.omega_b.y();
+  odom.twist.twist.angular.z = s.omega_b.z();
+  (out.smoothed ? smoothed_pub_ : odom_pub_).publish(odom);
+  if (out.smoothed || !options_.publish_tf) return;
+  geometry_msgs::TransformStamped tf;
+  tf.header = odom.header;
+  tf.child_frame_id = odom.child_frame_id;
+  tf.transform.translation.x = s.p_wb.x();
+  tf.transform.translation.y = s.p_wb.y();
+  tf.transform.translation.z = s.p_wb.z();
+  tf.transform.rotation = odom.pose.pose.orientation;
+  tf2_msgs::TFMessage msg;
+  msg.transforms.push_back(tf);
+  tf_pub_.publish(msg);
+}
+
+void LiveNode::writeOutputs(const std::string& error) {
+  if (options_.output_dir.empty()) return;
+  fs::create_directories(options_.output_dir);
+  const bool smoother = estimator_ && estimator_->emitsSmoothed();
+  writeTum((fs::path(options_.output_dir) / "trajectory.tum").string(), smoother ? smoothed_ : realtime_);
+  if (smoother) writeTum((fs::path(options_.output_dir) / "trajectory_realtime.tum").string(), realtime_);
+  std::vector<std::string> notes;
+  if (estimator_)
+    for (const std::string& n : estimator_->notes()) notes.push_back(jsonEscape(n));
+  std::ofstream json(fs::path(options_.output_dir) / "summary.json");
+  json << fmt::format(
+      "{{\n  \"ok\": {},\n  \"error\": {},\n  \"source\": \"live ROS topics\",\n  \"estimator\": {},\n"
+      "  \"states\": {},\n  \"smoothed_states\": {},\n  \"late_dropped\": {},\n  \"imu_nonfinite_dropped\": "
+      "{},\n"
+      "  \"nan_points\": {},\n  \"estimator_notes\": [{}],\n  \"config\": {}\n}}\n",
+      error.empty() ? "true" : "false", error.empty() ? "null" : jsonEscape(error),
+      jsonEscape(config_.estimator), realtime_.size(), smoothed_.size(), merger_ ? merger_->dropped() : 0,
+      imu_nonfinite_, nan_points_, fmt::join(notes, ", "),
+      run_ ? effectiveConfigJson(config_, *run_) : "null");
+  ROS_INFO("mrio: wrote %s (%zu states)", options_.output_dir.c_str(),
+           smoother ? smoothed_.size() : realtime_.size());
+}
+
+int LiveNode::run(const volatile bool& stop_requested) {
+  const ros::WallTime start = ros::WallTime::now();
+  ros::WallTime last_discovery;
+  std::string error;
+  try {
+    while (ros::ok() && !stop_requested) {
+      ros::spinOnce();
+      if (!resolved_) {
+        if ((ros::WallTime::now() - last_discovery).toSec() > 0.5) {
+          discoverTopics();
+          last_discovery = ros::WallTime::now();
+        }
+        std::string missing;
+        if (probeComplete(&missing)) {
+          resolve();
+        } else if ((ros::WallTime::now() - start).toSec() > options_.probe_timeout_s) {
+          throw std::runtime_error(
+              fmt::format("live input: no rig after {:.0f} s (~probe_timeout): waiting for {}",
+                          options_.probe_timeout_s, missing.empty() ? "IMU data" : missing));
+        }
+      }
+      ros::WallDuration(0.001).sleep();
+    }
+    if (resolved_) {
+      process(true);
+      estimator_->finish();
+      for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
+    }
+  } catch (const std::exception& e) {
+    error = e.what();
+    ROS_FATAL("mrio: %s", e.what());
+  }
+  writeOutputs(error);
+  return error.empty() ? 0 : 1;
+}
+
+}  // namespace mrio

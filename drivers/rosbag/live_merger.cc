@@ -1,0 +1,69 @@
+#include "mrio/drivers/live_merger.h"
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <type_traits>
+
+namespace mrio {
+
+namespace {
+constexpr Timestamp kNever = std::numeric_limits<Timestamp>::min();
+}
+
+Timestamp messageTime(const BagMessage& message) {
+  return std::visit(
+      [](const auto& m) -> Timestamp {
+        if constexpr (std::is_same_v<std::decay_t<decltype(m)>, GroundTruthPose>)
+          return m.pose.t;
+        else
+          return m.t;
+      },
+      message);
+}
+
+LiveMerger::LiveMerger(int streams, double max_delay_s)
+    : newest_(static_cast<std::size_t>(std::max(streams, 0)), kNever),
+      newest_any_(kNever),
+      released_(kNever),
+      max_delay_(fromSeconds(max_delay_s)) {
+  if (streams <= 0) throw std::invalid_argument("LiveMerger needs at least one stream");
+  if (!(max_delay_s >= 0.0)) throw std::invalid_argument("LiveMerger max_delay_s must be >= 0");
+}
+
+bool LiveMerger::push(int stream, BagMessage message) {
+  if (stream < 0 || static_cast<std::size_t>(stream) >= newest_.size())
+    throw std::out_of_range("LiveMerger: no stream " + std::to_string(stream));
+  const Timestamp t = messageTime(message);
+  if (t < released_) {
+    ++dropped_;
+    return false;
+  }
+  Timestamp& newest = newest_[static_cast<std::size_t>(stream)];
+  newest = std::max(newest, t);
+  newest_any_ = std::max(newest_any_, t);
+  heap_.push_back(Entry{t, order_++, std::move(message)});
+  std::push_heap(heap_.begin(), heap_.end(), Later{});
+  return true;
+}
+
+bool LiveMerger::take(BagMessage* out) {
+  std::pop_heap(heap_.begin(), heap_.end(), Later{});
+  released_ = std::max(released_, heap_.back().t);
+  *out = std::move(heap_.back().message);
+  heap_.pop_back();
+  return true;
+}
+
+bool LiveMerger::pop(BagMessage* out) {
+  if (heap_.empty()) return false;
+  const Timestamp t = heap_.front().t;
+  const bool all_past =
+      std::all_of(newest_.begin(), newest_.end(), [t](Timestamp n) { return n != kNever && n >= t; });
+  if (!all_past && t > newest_any_ - max_delay_) return false;
+  return take(out);
+}
+
+bool LiveMerger::drain(BagMessage* out) { return heap_.empty() ? false : take(out); }
+
+}  // namespace mrio
