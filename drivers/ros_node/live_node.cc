@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <nav_msgs/Odometry.h>
+#include <ros/callback_queue.h>
 #include <rosbag/bag.h>
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <stdexcept>
 
 #include "bag_common.h"
@@ -95,63 +97,77 @@ void LiveNode::discoverTopics() {
   }
 }
 
+bool LiveNode::extrinsicsInConfig() const {
+  if (config_.radars.empty() || !(config_.T_bi || config_.imu_frame == config_.body_frame)) return false;
+  return std::all_of(config_.radars.begin(), config_.radars.end(),
+                     [](const RadarSetup& r) { return r.T_br; });
+}
+
+// Configured topics are waited for (from each radar a cloud that says its layout); discovered ones
+// that have not spoken once probe_s of IMU data is in are left out, as offline discovery skips them.
 bool LiveNode::probeComplete(std::string* missing) const {
   std::vector<std::string> waiting;
-  for (const auto& [topic, type] : subscribed_)
-    if (!probe_counts_.count(topic)) waiting.push_back(topic + " (" + type + ")");
-  if (!first_imu_) waiting.push_back("any sensor_msgs/Imu topic");
-  if (std::none_of(subscribed_.begin(), subscribed_.end(),
-                   [](const auto& s) { return s.second == detail::kCloudType; }))
-    waiting.push_back("any sensor_msgs/PointCloud2 topic");
+  if (!config_.input.imu_topic.empty() && !probe_counts_.count(config_.input.imu_topic))
+    waiting.push_back(config_.input.imu_topic + " (" + detail::kImuType + ")");
+  else if (!first_imu_)
+    waiting.push_back(std::string("any ") + detail::kImuType + " topic");
+  for (const RadarSetup& r : config_.radars)
+    if (!clouds_with_fields_.count(r.input.topic))
+      waiting.push_back(r.input.topic + " (a " + detail::kCloudType + " with fields)");
+  if (config_.radars.empty() && clouds_with_fields_.empty())
+    waiting.push_back(std::string("any ") + detail::kCloudType + " topic with fields");
+  if (!config_.input.pressure_topic.empty() && !probe_counts_.count(config_.input.pressure_topic))
+    waiting.push_back(config_.input.pressure_topic + " (" + detail::kFluidPressureType + ")");
+  if (tf_static_.empty() && !extrinsicsInConfig())
+    waiting.push_back(std::string(detail::kTfStaticTopic) + " (the extrinsics the config does not give)");
   *missing = fmt::format("{}", fmt::join(waiting, ", "));
   return waiting.empty() && toSeconds(*last_imu_ - *first_imu_) >= options_.probe_s;
 }
 
 void LiveNode::resolve() {
   // The first messages as a bag, so that the rig is resolved by the code that resolves recordings.
-  const fs::path probe =
-      fs::temp_directory_path() / fmt::format("mrio_node_first_messages_{}.bag", ::getpid());
+  const fs::path probe = fs::temp_directory_path() / fmt::format("mrio_node_first_messages_{}_{:08x}.bag",
+                                                                 ::getpid(), std::random_device{}());
   const ros::Time t0 = ros::Time().fromNSec(static_cast<std::uint64_t>(*first_imu_));
+  std::vector<std::string> silent;
+  for (const auto& [topic, type] : subscribed_)
+    if (type == detail::kCloudType && !clouds_with_fields_.count(topic)) silent.push_back(topic);
   {
     std::lock_guard<std::mutex> lock(detail::bagLifecycleMutex());  // held until ~Bag (see bag_common.h)
     rosbag::Bag bag;
     bag.open(probe.string(), rosbag::bagmode::Write);
     for (const auto& tf : tf_static_) bag.write(detail::kTfStaticTopic, t0, *tf);
+    const auto stamp = [&t0](const ros::Time& t) { return t.isZero() ? t0 : t; };
     for (const Probed& p : probed_) {
-      if (p.imu) bag.write(p.topic, p.imu->header.stamp.isZero() ? t0 : p.imu->header.stamp, *p.imu);
-      if (p.cloud) bag.write(p.topic, p.cloud->header.stamp.isZero() ? t0 : p.cloud->header.stamp, *p.cloud);
-      if (p.pressure)
-        bag.write(p.topic, p.pressure->header.stamp.isZero() ? t0 : p.pressure->header.stamp, *p.pressure);
+      if (p.imu) bag.write(p.topic, stamp(p.imu->header.stamp), *p.imu);
+      if (p.cloud && clouds_with_fields_.count(p.topic))
+        bag.write(p.topic, stamp(p.cloud->header.stamp), *p.cloud);
+      if (p.pressure) bag.write(p.topic, stamp(p.pressure->header.stamp), *p.pressure);
     }
     bag.close();
   }
+  for (const std::string& topic : silent)
+    ROS_WARN("mrio: left out %s: no cloud with fields during the first %.1f s", topic.c_str(),
+             options_.probe_s);
   try {
     const BagInventory inventory = inspectBag(probe.string());
     run_ =
         resolveRun(config_, inventory,
                    "set input.ground_truth_topic in the node's config (~config); the node does not use it");
   } catch (const std::exception& e) {
-    std::error_code ec;
-    fs::remove(probe, ec);
     throw std::runtime_error(
-        fmt::format("live input (first messages recorded to {}): {}", probe.string(), e.what()));
+        fmt::format("live input (first messages kept in {}): {}", probe.string(), e.what()));
   }
   std::error_code ec;
   fs::remove(probe, ec);
-  for (const RadarTopicConfig& r : run_->input.radars)
-    if (!r.trigger_topic.empty())
-      throw std::runtime_error(
-          fmt::format("live input: scans on {} have header.stamp 0 and need trigger headers ({}): supported "
-                      "for recordings "
-                      "(mrio run) only",
-                      r.topic, r.trigger_topic));
   imu_topic_ = run_->input.imu_topic;
   pressure_topic_ = run_->input.pressure_topic;
   for (std::size_t i = 0; i < run_->input.radars.size(); ++i)
     radar_ids_[run_->input.radars[i].topic] = static_cast<int>(i);
   estimator_ = createEstimator(config_.estimator, config_.estimators, run_->rig);
   merger_ = std::make_unique<LiveMerger>(
-      1 + static_cast<int>(radar_ids_.size()) + (pressure_topic_.empty() ? 0 : 1), options_.max_delay_s);
+      1 + static_cast<int>(radar_ids_.size()) + (pressure_topic_.empty() ? 0 : 1), options_.max_delay_s,
+      std::max(10.0, 2.0 * options_.max_delay_s));
   for (const std::string& n : run_->notes) ROS_INFO("mrio: %s", n.c_str());
   ROS_INFO("mrio: running %s; effective config: %s", config_.estimator.c_str(),
            effectiveConfigJson(config_, *run_).c_str());
@@ -180,55 +196,70 @@ void LiveNode::onImu(const std::string& topic, const ImuPtr& msg) {
     ++imu_nonfinite_;
     return;
   }
-  feed(kImuStream, s);
+  feed(kImuStream, topic, s);
 }
 
 void LiveNode::onCloud(const std::string& topic, const CloudPtr& msg) {
   if (!resolved_) {
     probed_.push_back({topic, nullptr, msg, nullptr});
     ++probe_counts_[topic];
+    if (!msg->fields.empty()) clouds_with_fields_.insert(topic);
     return;
   }
   const auto it = radar_ids_.find(topic);
   if (it == radar_ids_.end()) return;
   const RadarTopicConfig& rc = run_->input.radars[static_cast<std::size_t>(it->second)];
-  try {
+  RadarScan scan;
+  try {  // one malformed cloud is dropped and counted, not the run
     std::int64_t nonfinite = 0;
-    RadarScan scan =
-        detail::radarScanOf(*msg, rc, it->second, "topic " + topic,
-                            "t=" + formatTime(detail::fromRosTime(msg->header.stamp)), &nonfinite);
+    scan = detail::radarScanOf(*msg, rc, it->second, "topic " + topic,
+                               "t=" + formatTime(detail::fromRosTime(msg->header.stamp)), &nonfinite);
     nan_points_ += nonfinite;
-    feed(1 + it->second, std::move(scan));
-  } catch (const std::exception& e) {  // one bad cloud is dropped, not the run
-    ROS_ERROR_THROTTLE(1.0, "mrio: dropped a cloud: %s", e.what());
+  } catch (const std::exception& e) {
+    ++bad_clouds_;
+    ROS_ERROR_THROTTLE(1.0, "mrio: dropped a cloud (%ld so far): %s", static_cast<long>(bad_clouds_),
+                       e.what());
+    return;
   }
+  feed(1 + it->second, topic, std::move(scan));
 }
 
 void LiveNode::onPressure(const PressurePtr& msg) {
+  const std::string& topic = config_.input.pressure_topic;
   if (!resolved_) {
-    probed_.push_back(
-        {pressure_topic_.empty() ? config_.input.pressure_topic : pressure_topic_, nullptr, nullptr, msg});
-    ++probe_counts_[config_.input.pressure_topic];
+    probed_.push_back({topic, nullptr, nullptr, msg});
+    ++probe_counts_[topic];
     return;
   }
-  if (!std::isfinite(msg->fluid_pressure) || !(msg->fluid_pressure > 0.0)) return;
   PressureSample p;
-  p.t = detail::fromRosTime(msg->header.stamp);
-  p.pressure_pa = msg->fluid_pressure;
-  p.variance_pa2 = msg->variance;
-  feed(1 + static_cast<int>(radar_ids_.size()), p);
+  if (const std::string invalid = detail::pressureSampleOf(*msg, &p); !invalid.empty()) {
+    ++bad_pressures_;
+    ROS_ERROR_THROTTLE(1.0, "mrio: topic %s: dropped a reading (%ld so far): %s", topic.c_str(),
+                       static_cast<long>(bad_pressures_), invalid.c_str());
+    return;
+  }
+  feed(1 + static_cast<int>(radar_ids_.size()), topic, p);
 }
 
 void LiveNode::onTfStatic(const tf2_msgs::TFMessage::ConstPtr& msg) {
   if (!resolved_) tf_static_.push_back(msg);
 }
 
-void LiveNode::feed(int stream, BagMessage message) {
-  if (!merger_->push(stream, std::move(message)))
-    ROS_WARN_THROTTLE(1.0,
-                      "mrio: dropped %ld messages that arrived after later ones had been processed "
-                      "(raise ~max_delay)",
-                      static_cast<long>(merger_->dropped()));
+void LiveNode::feed(int stream, const std::string& topic, BagMessage message) {
+  const Timestamp t = messageTime(message);
+  const std::int64_t ahead = merger_->ahead();
+  if (!merger_->push(stream, std::move(message))) {
+    if (merger_->ahead() > ahead)
+      ROS_WARN_THROTTLE(1.0,
+                        "mrio: topic %s: dropped a message stamped %s, far ahead of all others (clock jump)",
+                        topic.c_str(), formatTime(t).c_str());
+    else
+      ROS_WARN_THROTTLE(
+          1.0,
+          "mrio: topic %s: dropped a message stamped %s that arrived after later ones were processed "
+          "(%ld so far; raise ~max_delay)",
+          topic.c_str(), formatTime(t).c_str(), static_cast<long>(merger_->dropped()));
+  }
   process(false);
 }
 
@@ -286,50 +317,59 @@ void LiveNode::writeOutputs(const std::string& error) {
   if (estimator_)
     for (const std::string& n : estimator_->notes()) notes.push_back(jsonEscape(n));
   std::ofstream json(fs::path(options_.output_dir) / "summary.json");
-  json << fmt::format(
-      "{{\n  \"ok\": {},\n  \"error\": {},\n  \"source\": \"live ROS topics\",\n  \"estimator\": {},\n"
-      "  \"states\": {},\n  \"smoothed_states\": {},\n  \"late_dropped\": {},\n  \"imu_nonfinite_dropped\": "
-      "{},\n"
-      "  \"nan_points\": {},\n  \"estimator_notes\": [{}],\n  \"config\": {}\n}}\n",
-      error.empty() ? "true" : "false", error.empty() ? "null" : jsonEscape(error),
-      jsonEscape(config_.estimator), realtime_.size(), smoothed_.size(), merger_ ? merger_->dropped() : 0,
-      imu_nonfinite_, nan_points_, fmt::join(notes, ", "),
-      run_ ? effectiveConfigJson(config_, *run_) : "null");
+  json << "{\n  \"ok\": " << (error.empty() ? "true" : "false")
+       << ",\n  \"error\": " << (error.empty() ? std::string("null") : jsonEscape(error))
+       << ",\n  \"source\": \"live ROS topics\",\n  \"estimator\": " << jsonEscape(config_.estimator)
+       << ",\n  \"states\": " << realtime_.size() << ",\n  \"smoothed_states\": " << smoothed_.size()
+       << ",\n  \"late_dropped\": " << (merger_ ? merger_->dropped() : 0)
+       << ",\n  \"clock_jumps_dropped\": " << (merger_ ? merger_->ahead() : 0)
+       << ",\n  \"imu_nonfinite_dropped\": " << imu_nonfinite_ << ",\n  \"nan_points\": " << nan_points_
+       << ",\n  \"malformed_clouds_dropped\": " << bad_clouds_
+       << ",\n  \"invalid_pressures_dropped\": " << bad_pressures_ << ",\n  \"estimator_notes\": ["
+       << fmt::format("{}", fmt::join(notes, ", "))
+       << "],\n  \"config\": " << (run_ ? effectiveConfigJson(config_, *run_) : std::string("null"))
+       << "\n}\n";
   ROS_INFO("mrio: wrote %s (%zu states)", options_.output_dir.c_str(),
            smoother ? smoothed_.size() : realtime_.size());
 }
 
-int LiveNode::run(const volatile bool& stop_requested) {
+int LiveNode::run(const volatile std::sig_atomic_t& stop_requested) {
   const ros::WallTime start = ros::WallTime::now();
   ros::WallTime last_discovery;
-  std::string error;
+  std::string error, missing;
+  ros::CallbackQueue& queue = *ros::getGlobalCallbackQueue();
   try {
     while (ros::ok() && !stop_requested) {
-      ros::spinOnce();
-      if (!resolved_) {
-        if ((ros::WallTime::now() - last_discovery).toSec() > 0.5) {
-          discoverTopics();
-          last_discovery = ros::WallTime::now();
-        }
-        std::string missing;
-        if (probeComplete(&missing)) {
-          resolve();
-        } else if ((ros::WallTime::now() - start).toSec() > options_.probe_timeout_s) {
-          throw std::runtime_error(
-              fmt::format("live input: no rig after {:.0f} s (~probe_timeout): waiting for {}",
-                          options_.probe_timeout_s, missing.empty() ? "IMU data" : missing));
-        }
+      queue.callAvailable(ros::WallDuration(0.01));
+      if (resolved_) continue;
+      if ((ros::WallTime::now() - last_discovery).toSec() > 0.5) {
+        discoverTopics();
+        last_discovery = ros::WallTime::now();
       }
-      ros::WallDuration(0.001).sleep();
+      if (probeComplete(&missing)) {
+        resolve();
+      } else if ((ros::WallTime::now() - start).toSec() > options_.probe_timeout_s) {
+        throw std::runtime_error(
+            fmt::format("live input: no rig after {:.0f} s (~probe_timeout): waiting for {}",
+                        options_.probe_timeout_s, missing.empty() ? "IMU data" : missing));
+      }
     }
-    if (resolved_) {
-      process(true);
-      estimator_->finish();
-      for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
-    }
+    if (!resolved_) throw std::runtime_error("stopped before the rig was resolved; waiting for " + missing);
+    // What roscpp still holds (the last messages) goes in before the estimator finishes.
+    for (int i = 0; i < 100 && !queue.isEmpty(); ++i) queue.callAvailable();
   } catch (const std::exception& e) {
     error = e.what();
     ROS_FATAL("mrio: %s", e.what());
+  }
+  if (resolved_) {
+    try {  // flushed on error too: nothing computed is lost
+      process(true);
+      estimator_->finish();
+      for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
+    } catch (const std::exception& e) {
+      if (error.empty()) error = e.what();
+      ROS_FATAL("mrio: %s", e.what());
+    }
   }
   writeOutputs(error);
   return error.empty() ? 0 : 1;

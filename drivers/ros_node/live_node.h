@@ -10,9 +10,11 @@
 #include <sensor_msgs/PointCloud2.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include <csignal>
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -31,14 +33,14 @@ struct LiveNodeOptions {
   bool publish_tf = true;         ///< odom -> body on /tf from the real-time output
   double max_delay_s = 0.3;       ///< LiveMerger: how long a silent topic may hold the others back
   double probe_s = 1.0;           ///< [s] of IMU data to collect before resolving the rig
-  double probe_timeout_s = 60.0;  ///< wall time to wait for every topic's first message
+  double probe_timeout_s = 60.0;  ///< wall time to wait for the configured topics' first messages
 };
 
 class LiveNode {
  public:
   LiveNode(ros::NodeHandle& nh, const LiveNodeOptions& options);
   /// Spins until shutdown, then finishes the estimator and writes the outputs. Returns the exit code.
-  int run(const volatile bool& stop_requested);
+  int run(const volatile std::sig_atomic_t& stop_requested);
 
  private:
   using ImuPtr = sensor_msgs::Imu::ConstPtr;
@@ -47,12 +49,13 @@ class LiveNode {
   void subscribe(const std::string& topic, const std::string& datatype);
   void discoverTopics();
   bool probeComplete(std::string* missing) const;
+  bool extrinsicsInConfig() const;
   void resolve();
   void onImu(const std::string& topic, const ImuPtr& msg);
   void onCloud(const std::string& topic, const CloudPtr& msg);
   void onPressure(const PressurePtr& msg);
   void onTfStatic(const tf2_msgs::TFMessage::ConstPtr& msg);
-  void feed(int stream, BagMessage message);
+  void feed(int stream, const std::string& topic, BagMessage message);
   void process(bool drain);
   void publish(const EstimatorOutput& out);
   void writeOutputs(const std::string& error);
@@ -74,6 +77,7 @@ class LiveNode {
   std::vector<Probed> probed_;
   std::vector<tf2_msgs::TFMessage::ConstPtr> tf_static_;
   std::map<std::string, int> probe_counts_;
+  std::set<std::string> clouds_with_fields_;  ///< topics that sent a cloud saying its layout
   std::optional<Timestamp> first_imu_, last_imu_;
 
   // Running phase.
@@ -84,7 +88,7 @@ class LiveNode {
   std::unique_ptr<Estimator> estimator_;
   std::unique_ptr<LiveMerger> merger_;
   Trajectory realtime_, smoothed_;
-  std::int64_t imu_nonfinite_ = 0, nan_points_ = 0;
+  std::int64_t imu_nonfinite_ = 0, nan_points_ = 0, bad_clouds_ = 0, bad_pressures_ = 0;
 };
 
 }  // namespace mrio

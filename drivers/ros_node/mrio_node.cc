@@ -9,8 +9,8 @@
 #include "live_node.h"
 
 namespace {
-volatile bool g_stop = false;
-void onSignal(int) { g_stop = true; }  // the loop finishes the estimator and writes the outputs
+volatile std::sig_atomic_t g_stop = 0;
+void onSignal(int) { g_stop = 1; }  // the loop finishes the estimator and writes the outputs
 }  // namespace
 
 int main(int argc, char** argv) {

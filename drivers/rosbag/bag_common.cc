@@ -124,6 +124,20 @@ bool imuSampleOf(const sensor_msgs::Imu& msg, ImuSample* out) {
   return true;
 }
 
+std::string pressureSampleOf(const sensor_msgs::FluidPressure& msg, PressureSample* out) {
+  PressureSample& s = *out;
+  s.t = fromRosTime(msg.header.stamp);
+  s.pressure_pa = msg.fluid_pressure;
+  s.variance_pa2 = msg.variance;
+  if (!std::isfinite(s.pressure_pa) || !(s.pressure_pa > 0.0))
+    return fmt::format("invalid fluid_pressure {} Pa at t={} (must be finite and > 0)", s.pressure_pa,
+                       formatTime(s.t));
+  if (!std::isfinite(s.variance_pa2) || s.variance_pa2 < 0.0)
+    return fmt::format("invalid variance {} Pa^2 at t={} (must be finite and >= 0)", s.variance_pa2,
+                       formatTime(s.t));
+  return "";
+}
+
 RadarScan radarScanOf(const sensor_msgs::PointCloud2& msg, const RadarTopicConfig& radar, int radar_id,
                       const std::string& where, const std::string& when, std::int64_t* nonfinite) {
   DecodedCloud decoded =

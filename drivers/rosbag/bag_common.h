@@ -3,6 +3,7 @@
 #include <ros/time.h>
 #include <rosbag/bag.h>
 #include <rosbag/message_instance.h>
+#include <sensor_msgs/FluidPressure.h>
 #include <sensor_msgs/Imu.h>
 #include <sensor_msgs/PointCloud2.h>
 
@@ -61,6 +62,9 @@ CloudBuffer cloudBufferOf(const sensor_msgs::PointCloud2& msg);
 /// The sample of an Imu message (orientation only when the driver set one: a zero quaternion or
 /// covariance[0] == -1, REP-145's "unknown", means none); false when a rate or force is not finite.
 bool imuSampleOf(const sensor_msgs::Imu& msg, ImuSample* out);
+/// The reading of a FluidPressure message; an empty string, else what is wrong with it ("invalid
+/// fluid_pressure ... at t=..."): a barometer that reports nonsense is broken, not noisy.
+std::string pressureSampleOf(const sensor_msgs::FluidPressure& msg, PressureSample* out);
 /// The scan of a PointCloud2 of radar `radar_id` at stamp + the radar's time offset. `where` and
 /// `when` name the topic and time in errors; non-finite points are dropped and counted.
 RadarScan radarScanOf(const sensor_msgs::PointCloud2& msg, const RadarTopicConfig& radar, int radar_id,

@@ -321,21 +321,10 @@ struct BagReader::Impl {
       throw std::runtime_error(fmt::format("{}: type {} is not {}", where(m.getTopic()), m.getDataType(),
                                            detail::kFluidPressureType));
     PressureSample s;
-    s.t = fromRosTime(msg->header.stamp);
+    const std::string invalid = detail::pressureSampleOf(*msg, &s);
     observe(s.t);
     if (duplicate(route, "pressure", msg->header, fingerprintOf(msg->fluid_pressure, msg->variance))) return;
-    s.pressure_pa = msg->fluid_pressure;
-    s.variance_pa2 = msg->variance;
-    // A barometer that reports nonsense is broken, not noisy: stop, naming the message.
-    if (!std::isfinite(s.pressure_pa) || !(s.pressure_pa > 0.0)) {
-      throw std::runtime_error(
-          fmt::format("{}: invalid fluid_pressure {} Pa at t={} (must be finite and > 0)",
-                      where(m.getTopic()), s.pressure_pa, formatTime(s.t)));
-    }
-    if (!std::isfinite(s.variance_pa2) || s.variance_pa2 < 0.0) {
-      throw std::runtime_error(fmt::format("{}: invalid variance {} Pa^2 at t={} (must be finite and >= 0)",
-                                           where(m.getTopic()), s.variance_pa2, formatTime(s.t)));
-    }
+    if (!invalid.empty()) throw std::runtime_error(where(m.getTopic()) + ": " + invalid);
     push(s.t, s);
   }
 

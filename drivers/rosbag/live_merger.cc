@@ -1,6 +1,7 @@
 #include "mrio/drivers/live_merger.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <type_traits>
@@ -22,13 +23,17 @@ Timestamp messageTime(const BagMessage& message) {
       message);
 }
 
-LiveMerger::LiveMerger(int streams, double max_delay_s)
+LiveMerger::LiveMerger(int streams, double max_delay_s, double max_lead_s)
     : newest_(static_cast<std::size_t>(std::max(streams, 0)), kNever),
       newest_any_(kNever),
       released_(kNever),
-      max_delay_(fromSeconds(max_delay_s)) {
+      max_delay_(fromSeconds(std::isfinite(max_delay_s) ? max_delay_s : -1.0)),
+      max_lead_(fromSeconds(std::isfinite(max_lead_s) ? max_lead_s : -1.0)) {
   if (streams <= 0) throw std::invalid_argument("LiveMerger needs at least one stream");
-  if (!(max_delay_s >= 0.0)) throw std::invalid_argument("LiveMerger max_delay_s must be >= 0");
+  if (!(max_delay_s >= 0.0) || !std::isfinite(max_delay_s))
+    throw std::invalid_argument("LiveMerger max_delay_s must be finite and >= 0");
+  if (!(max_lead_s > max_delay_s) || !std::isfinite(max_lead_s))
+    throw std::invalid_argument("LiveMerger max_lead_s must be finite and > max_delay_s");
 }
 
 bool LiveMerger::push(int stream, BagMessage message) {
@@ -37,6 +42,10 @@ bool LiveMerger::push(int stream, BagMessage message) {
   const Timestamp t = messageTime(message);
   if (t < released_) {
     ++dropped_;
+    return false;
+  }
+  if (newest_any_ != kNever && t > newest_any_ + max_lead_) {
+    ++ahead_;
     return false;
   }
   Timestamp& newest = newest_[static_cast<std::size_t>(stream)];

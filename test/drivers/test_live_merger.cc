@@ -63,5 +63,38 @@ TEST(LiveMerger, DropsWhatArrivesAfterItsTimeWasReleased) {
   EXPECT_THROW(LiveMerger(0, 0.1), std::invalid_argument);
 }
 
+TEST(LiveMerger, EqualStampsKeepArrivalOrderAndASilentStreamWaitsOnlyMaxDelay) {
+  LiveMerger m(3, 0.5);  // stream 2 never speaks
+  m.push(0, imuAt(1.0));
+  m.push(1, scanAt(1.0, 0));
+  m.push(1, scanAt(1.0, 1));
+  EXPECT_TRUE(popAll(m).empty()) << "stream 2 could still precede 1.0";
+  m.push(0, imuAt(1.5));
+  BagMessage msg;
+  ASSERT_TRUE(m.pop(&msg));
+  EXPECT_TRUE(std::holds_alternative<ImuSample>(msg)) << "equal stamps: arrival order";
+  ASSERT_TRUE(m.pop(&msg));
+  EXPECT_EQ(std::get<RadarScan>(msg).radar_id, 0);
+  ASSERT_TRUE(m.pop(&msg));
+  EXPECT_EQ(std::get<RadarScan>(msg).radar_id, 1);
+  EXPECT_FALSE(m.pop(&msg)) << "1.5 waits for stream 2 until 2.0 arrives somewhere";
+  EXPECT_TRUE(m.push(1, scanAt(1.0, 2))) << "equal to the released time: still accepted";
+  ASSERT_TRUE(m.pop(&msg));
+  EXPECT_EQ(std::get<RadarScan>(msg).radar_id, 2);
+}
+
+TEST(LiveMerger, AClockJumpAheadIsRejectedNotReleasingEverything) {
+  LiveMerger m(2, 0.3, 10.0);
+  m.push(0, imuAt(100.0));
+  m.push(1, scanAt(100.0, 0));
+  EXPECT_FALSE(m.push(1, scanAt(5000.0, 0))) << "a glitch 4900 s ahead";
+  EXPECT_EQ(m.ahead(), 1);
+  m.push(0, imuAt(100.1));
+  EXPECT_EQ(popAll(m), at({100.0, 100.0})) << "100.1 still waits for the radar";
+  EXPECT_TRUE(m.push(1, scanAt(100.05, 0)));
+  EXPECT_EQ(m.dropped(), 0);
+  EXPECT_THROW(LiveMerger(1, 0.5, 0.2), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace mrio

@@ -185,6 +185,14 @@ TEST(SimRadar, RadarModelFromYaml) {
     EXPECT_NE(std::string(e.what()).find("doppler_resolutoin"), std::string::npos) << e.what();
   }
   EXPECT_THROW(loadRadarModelFromString("doppler_sigma: -0.1\n", "neg.yaml"), ConfigError);
+  EXPECT_THROW(loadRadarModelFromString("max_range: .inf\n", "inf.yaml"), ConfigError);
+  EXPECT_THROW(loadRadarModelFromString("multipath_rate: 1e9\n", "huge.yaml"), ConfigError);
+  try {
+    loadRadarModelFromString("jitter_sigma_s: 0.5\n", "jitter.yaml");
+    FAIL() << "a jitter of 5 frame periods accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("jitter_sigma_s = 0.5"), std::string::npos) << e.what();
+  }
   EXPECT_THROW(loadRadarModelFromString("min_range: 5\nmax_range: 2\n", "ranges.yaml"), ConfigError);
 
   SimOptions so = testing::baseOptions("tunnel_loop", 0.1);

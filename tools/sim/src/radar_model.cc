@@ -1,5 +1,7 @@
 #include "mrio/sim/radar_model.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -35,21 +37,32 @@ void visitOptions(OptionsVisitor& v, RadarModelOptions& o) {
 }
 
 std::string validateRadarModel(const RadarModelOptions& r) {
-  if (!(r.rate_hz > 0.5 && r.rate_hz <= 100.0)) return "radar model: rate_hz out of range";
-  if (!(r.min_range >= 0.0 && r.max_range > r.min_range)) return "radar model: ranges inconsistent";
-  if (!(r.fov_azimuth_deg > 0.0 && r.fov_azimuth_deg < 180.0))
-    return "radar model: fov_azimuth_deg out of range";
-  if (!(r.fov_elevation_deg > 0.0 && r.fov_elevation_deg < 180.0))
-    return "radar model: fov_elevation_deg out of range";
-  if (!(r.doppler_resolution > 0.0 && r.range_resolution > 0.0))
-    return "radar model: resolutions must be > 0";
-  if (!(r.dropout >= 0.0 && r.dropout < 1.0)) return "radar model: dropout must be in [0, 1)";
-  if (!(r.max_points_min >= 0 && r.max_points_max >= r.max_points_min))
-    return "radar model: point budget inconsistent";
-  for (double s : {r.jitter_sigma_s, r.range_sigma, r.azimuth_sigma_deg, r.elevation_sigma_deg,
-                   r.doppler_sigma, r.multipath_rate, r.mirror_rate})
-    if (!(s >= 0.0)) return "radar model: noise sigmas and ghost rates must be >= 0";
-  return "";
+  std::string err;
+  // Closed range [lo, hi]; NaN and infinities fail. The first failure is reported.
+  const auto in = [&err](const char* key, double v, double lo, double hi) {
+    if (err.empty() && !(v >= lo && v <= hi))
+      err = fmt::format("radar model: {} = {} is out of range [{}, {}]", key, v, lo, hi);
+  };
+  in("rate_hz", r.rate_hz, 0.5, 100.0);
+  in("jitter_sigma_s", r.jitter_sigma_s, 0.0, 0.1 / std::max(r.rate_hz, 0.5));  // frames stay in order
+  in("fov_azimuth_deg", r.fov_azimuth_deg, 1.0, 179.0);
+  in("fov_elevation_deg", r.fov_elevation_deg, 1.0, 179.0);
+  in("min_range", r.min_range, 0.0, 1000.0);
+  in("max_range", r.max_range, r.min_range + 1e-3, 1000.0);
+  in("range_resolution", r.range_resolution, 1e-4, 10.0);
+  in("doppler_resolution", r.doppler_resolution, 1e-4, 10.0);
+  in("range_sigma", r.range_sigma, 0.0, 10.0);
+  in("azimuth_sigma_deg", r.azimuth_sigma_deg, 0.0, 45.0);
+  in("elevation_sigma_deg", r.elevation_sigma_deg, 0.0, 45.0);
+  in("doppler_sigma", r.doppler_sigma, 0.0, 10.0);
+  in("radar_constant_db", r.radar_constant_db, -100.0, 300.0);
+  in("snr_threshold_db", r.snr_threshold_db, -100.0, 300.0);
+  in("dropout", r.dropout, 0.0, 0.999);
+  in("max_points_min", r.max_points_min, 0.0, 10000.0);
+  in("max_points_max", r.max_points_max, r.max_points_min, 10000.0);
+  in("multipath_rate", r.multipath_rate, 0.0, 1000.0);
+  in("mirror_rate", r.mirror_rate, 0.0, 1000.0);
+  return err;
 }
 
 const char* pointKindName(PointKind k) {

@@ -16,15 +16,19 @@ Timestamp messageTime(const BagMessage& message);
 
 class LiveMerger {
  public:
-  LiveMerger(int streams, double max_delay_s);
-  /// Queues a message of `stream`; false (and counted in dropped()) when it is older than a
-  /// message already released, which the estimators could not take any more.
+  /// max_lead_s: a message this far ahead of everything seen so far is a clock glitch, not data:
+  /// taken, it would release every queued message at once and make all later ones late.
+  LiveMerger(int streams, double max_delay_s, double max_lead_s = 10.0);
+  /// Queues a message of `stream`; false (and counted) when it is older than a message already
+  /// released, which the estimators could not take any more (dropped()), or a clock jump ahead of
+  /// all streams by more than max_lead_s (ahead()).
   bool push(int stream, BagMessage message);
   /// The next message that may be released; false when none may yet.
   bool pop(BagMessage* out);
   /// The next message whatever the streams say (end of input); false when empty.
   bool drain(BagMessage* out);
   std::int64_t dropped() const { return dropped_; }
+  std::int64_t ahead() const { return ahead_; }
   std::size_t queued() const { return heap_.size(); }
 
  private:
@@ -44,8 +48,10 @@ class LiveMerger {
   Timestamp newest_any_;
   Timestamp released_;
   Timestamp max_delay_;
+  Timestamp max_lead_;
   std::uint64_t order_ = 0;
   std::int64_t dropped_ = 0;
+  std::int64_t ahead_ = 0;
 };
 
 }  // namespace mrio
