@@ -119,7 +119,9 @@ bool LiveNode::probeComplete(std::string* missing) const {
   if (!config_.input.pressure_topic.empty() && !probe_counts_.count(config_.input.pressure_topic))
     waiting.push_back(config_.input.pressure_topic + " (" + detail::kFluidPressureType + ")");
   if (tf_static_.empty() && !extrinsicsInConfig())
-    waiting.push_back(std::string(detail::kTfStaticTopic) + " (the extrinsics the config does not give)");
+    waiting.push_back(
+        std::string(detail::kTfStaticTopic) +
+        " (for the extrinsics; or give every radar's T_br and imu.T_bi or imu.frame_id in the config)");
   *missing = fmt::format("{}", fmt::join(waiting, ", "));
   return waiting.empty() && toSeconds(*last_imu_ - *first_imu_) >= options_.probe_s;
 }
