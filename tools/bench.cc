@@ -10,6 +10,7 @@
 #include "mrio/core/trajectory_metrics.h"
 #include "mrio/drivers/bag_reader.h"
 #include "mrio/pipeline/run_config.h"
+#include "mrio/pipeline/run_pipeline.h"
 
 namespace mrio {
 
@@ -33,14 +34,8 @@ Measured measure(const std::string& name, const RunConfig& config, const Rig& ri
     std::int64_t scans = 0;
     const auto t0 = std::chrono::steady_clock::now();
     for (const BagMessage& msg : messages) {
-      if (auto* imu = std::get_if<ImuSample>(&msg)) {
-        est->addImu(*imu);
-      } else if (auto* scan = std::get_if<RadarScan>(&msg)) {
-        est->addRadarScan(*scan);
-        ++scans;
-      } else if (auto* pressure = std::get_if<PressureSample>(&msg)) {
-        est->addPressure(*pressure);
-      }
+      addToEstimator(*est, msg);
+      if (std::holds_alternative<RadarScan>(msg)) ++scans;
       for (const EstimatorOutput& o : est->takeOutputs())
         traj.push_back({o.state.t, {o.state.q_wb, o.state.p_wb}});
     }
@@ -83,15 +78,7 @@ void registerBenchCommand(CLI::App& app) {
     Timestamp t_first = 0, t_last = 0;
     while (reader.next(&msg)) {
       if (std::holds_alternative<GroundTruthPose>(msg)) continue;
-      const Timestamp t = std::visit(
-          [](const auto& m) -> Timestamp {
-            using T = std::decay_t<decltype(m)>;
-            if constexpr (std::is_same_v<T, ImuSample>) return m.t;
-            if constexpr (std::is_same_v<T, RadarScan>) return m.t;
-            if constexpr (std::is_same_v<T, PressureSample>) return m.t;
-            return 0;
-          },
-          msg);
+      const Timestamp t = messageTime(msg);
       if (messages.empty()) t_first = t;
       t_last = std::max(t_last, t);
       messages.push_back(std::move(msg));

@@ -17,6 +17,7 @@
 #include "bag_common.h"
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/factory/factory.h"
+#include "mrio/pipeline/run_pipeline.h"
 
 namespace mrio {
 
@@ -267,14 +268,7 @@ void LiveNode::feed(int stream, const std::string& topic, BagMessage message) {
 
 void LiveNode::process(bool drain) {
   BagMessage m;
-  while (drain ? merger_->drain(&m) : merger_->pop(&m)) {
-    if (const auto* imu = std::get_if<ImuSample>(&m))
-      estimator_->addImu(*imu);
-    else if (const auto* scan = std::get_if<RadarScan>(&m))
-      estimator_->addRadarScan(*scan);
-    else if (const auto* p = std::get_if<PressureSample>(&m))
-      estimator_->addPressure(*p);
-  }
+  while (drain ? merger_->drain(&m) : merger_->pop(&m)) addToEstimator(*estimator_, m);
   for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
 }
 

@@ -19,6 +19,7 @@
 #include <map>
 #include <set>
 #include <stdexcept>
+#include <type_traits>
 
 #include "bag_common.h"
 
@@ -528,6 +529,17 @@ struct BagReader::Impl {
     }
   }
 };
+
+Timestamp messageTime(const BagMessage& message) {
+  return std::visit(
+      [](const auto& m) -> Timestamp {
+        if constexpr (std::is_same_v<std::decay_t<decltype(m)>, GroundTruthPose>)
+          return m.pose.t;
+        else
+          return m.t;
+      },
+      message);
+}
 
 BagReader::BagReader(const std::string& path, const BagInputConfig& config)
     : impl_(std::make_unique<Impl>()) {

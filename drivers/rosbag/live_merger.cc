@@ -4,23 +4,11 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-#include <type_traits>
 
 namespace mrio {
 
 namespace {
 constexpr Timestamp kNever = std::numeric_limits<Timestamp>::min();
-}
-
-Timestamp messageTime(const BagMessage& message) {
-  return std::visit(
-      [](const auto& m) -> Timestamp {
-        if constexpr (std::is_same_v<std::decay_t<decltype(m)>, GroundTruthPose>)
-          return m.pose.t;
-        else
-          return m.t;
-      },
-      message);
 }
 
 LiveMerger::LiveMerger(int streams, double max_delay_s, double max_lead_s)

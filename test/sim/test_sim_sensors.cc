@@ -82,14 +82,22 @@ TEST(SimImuProfile, WhiteNoiseFollowsTheDensity) {
   }
 }
 
+// The ConfigError message of `load()`, or "" when it loaded without one.
+template <typename Load>
+std::string configErrorOf(Load load) {
+  try {
+    load();
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
 TEST(SimImuProfile, StrictLoading) {
   EXPECT_NO_THROW(loadImuProfileFromString("name: x\nrate_hz: 100\n", "ok.yaml"));
-  try {
-    loadImuProfileFromString("name: x\naccel:\n  noise_densty: 1e-3\n", "typo.yaml");
-    FAIL() << "unknown key accepted";
-  } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("noise_densty"), std::string::npos) << e.what();
-  }
+  const std::string typo =
+      configErrorOf([] { loadImuProfileFromString("name: x\naccel:\n  noise_densty: 1e-3\n", "typo.yaml"); });
+  EXPECT_NE(typo.find("noise_densty"), std::string::npos) << "unknown key accepted? " << typo;
   EXPECT_THROW(loadImuProfileFromString("rate_hz: fast\n", "type.yaml"), ConfigError);
   EXPECT_THROW(loadImuProfileFromString("rate_hz: -5\n", "range.yaml"), ConfigError);
   EXPECT_THROW(loadImuProfileFromString("colour: red\n", "root.yaml"), ConfigError);
@@ -177,22 +185,17 @@ TEST(SimRadar, RadarModelFromYaml) {
   EXPECT_EQ(o.rate_hz, 20.0);
   EXPECT_EQ(o.doppler_resolution, 0.25);
   EXPECT_EQ(o.elevation_sigma_deg, RadarModelOptions{}.elevation_sigma_deg) << "unset keys keep defaults";
-  try {
-    loadRadarModelFromString("doppler_resolutoin: 0.25\n", "typo.yaml");
-    FAIL() << "unknown key accepted";
-  } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("typo.yaml"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("doppler_resolutoin"), std::string::npos) << e.what();
-  }
+  const std::string typo =
+      configErrorOf([] { loadRadarModelFromString("doppler_resolutoin: 0.25\n", "typo.yaml"); });
+  EXPECT_NE(typo.find("typo.yaml"), std::string::npos) << "unknown key accepted? " << typo;
+  EXPECT_NE(typo.find("doppler_resolutoin"), std::string::npos) << typo;
   EXPECT_THROW(loadRadarModelFromString("doppler_sigma: -0.1\n", "neg.yaml"), ConfigError);
   EXPECT_THROW(loadRadarModelFromString("max_range: .inf\n", "inf.yaml"), ConfigError);
   EXPECT_THROW(loadRadarModelFromString("multipath_rate: 1e9\n", "huge.yaml"), ConfigError);
-  try {
-    loadRadarModelFromString("jitter_sigma_s: 0.5\n", "jitter.yaml");
-    FAIL() << "a jitter of 5 frame periods accepted";
-  } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("jitter_sigma_s = 0.5"), std::string::npos) << e.what();
-  }
+  const std::string jitter =
+      configErrorOf([] { loadRadarModelFromString("jitter_sigma_s: 0.5\n", "jitter.yaml"); });
+  EXPECT_NE(jitter.find("jitter_sigma_s = 0.5"), std::string::npos)
+      << "a jitter of 5 frame periods accepted? " << jitter;
   EXPECT_THROW(loadRadarModelFromString("min_range: 5\nmax_range: 2\n", "ranges.yaml"), ConfigError);
 
   SimOptions so = testing::baseOptions("tunnel_loop", 0.1);

@@ -182,6 +182,15 @@ class ImuGaps {
 
 }  // namespace
 
+void addToEstimator(Estimator& estimator, const BagMessage& message) {
+  if (const auto* imu = std::get_if<ImuSample>(&message))
+    estimator.addImu(*imu);
+  else if (const auto* scan = std::get_if<RadarScan>(&message))
+    estimator.addRadarScan(*scan);
+  else if (const auto* pressure = std::get_if<PressureSample>(&message))
+    estimator.addPressure(*pressure);
+}
+
 RunResult runBag(const RunRequest& req) {
   RunResult result;
   std::unique_ptr<RunWriter> writer;
@@ -228,21 +237,15 @@ RunResult runBag(const RunRequest& req) {
         writer->writeGroundTruth(gt->pose);
         continue;
       }
-      const auto t0 = Clock::now();
-      Timestamp t = 0;
-      if (auto* imu = std::get_if<ImuSample>(&msg)) {
-        t = imu->t;
+      const Timestamp t = messageTime(msg);
+      if (std::holds_alternative<ImuSample>(msg)) {
         imu_gaps.add(t);
-        estimator->addImu(*imu);
         ++imu_count;
-      } else if (auto* scan = std::get_if<RadarScan>(&msg)) {
-        t = scan->t;
-        estimator->addRadarScan(*scan);
+      } else if (std::holds_alternative<RadarScan>(msg)) {
         ++result.scans;
-      } else if (auto* pressure = std::get_if<PressureSample>(&msg)) {
-        t = pressure->t;
-        estimator->addPressure(*pressure);
       }
+      const auto t0 = Clock::now();
+      addToEstimator(*estimator, msg);
       t_est += since(t0);
       if (!any) t_first = t;
       any = true;

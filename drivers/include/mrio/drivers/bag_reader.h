@@ -92,6 +92,8 @@ struct GroundTruthPose {
   StampedPose pose;
 };
 using BagMessage = std::variant<ImuSample, RadarScan, GroundTruthPose, PressureSample>;
+/// Header time of a message of any kind.
+Timestamp messageTime(const BagMessage& message);
 
 /// The reader names a topic in notes() when it dropped more than this fraction as late, and
 /// throws once more than kLateDropFailFraction of at least kLateDropFailMin messages are.

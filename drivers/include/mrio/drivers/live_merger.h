@@ -11,9 +11,6 @@
 
 namespace mrio {
 
-/// Header time of a message of any kind.
-Timestamp messageTime(const BagMessage& message);
-
 class LiveMerger {
  public:
   /// max_lead_s: a message this far ahead of everything seen so far is a clock glitch, not data:

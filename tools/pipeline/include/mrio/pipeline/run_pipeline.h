@@ -40,4 +40,8 @@ struct RunResult {
 /// reader dropped.
 RunResult runBag(const RunRequest& request);
 
+/// Hands one input message to the estimator (ground truth is not an input: skipped). Shared by
+/// `mrio run`, `mrio bench` and the live node.
+void addToEstimator(Estimator& estimator, const BagMessage& message);
+
 }  // namespace mrio
