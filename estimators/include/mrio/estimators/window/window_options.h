@@ -50,7 +50,13 @@ struct WindowOptions {
   /// (mean 0.229 -> 0.202 m; VN-100 slopes 0.304 -> 0.254 m).
   bool errors_in_variables = false;
   // Other terms
-  double ahrs_tilt_sigma = 0.05;      ///< [rad] AHRS roll/pitch per slot (<= 0: not used)
+  /// [rad] AHRS roll/pitch per slot (<= 0: not used). An AHRS's tilt error is correlated over its
+  /// own filter's time constant (tens of seconds), so per-slot rows must not add up to more trust
+  /// than its accuracy: 0.5 deg x sqrt(10 slots/s x 20 s) = 0.12 rad. With the front end's 0.05 the
+  /// window trusted the AHRS to ~0.2 deg and inherited its error: on 20 simulated runs its 3D ATE
+  /// went 0.212 -> 0.188 m (Pixhawk loops), 0.435 -> 0.384 (slopes), 0.232 -> 0.118 (VN-100 loops),
+  /// 0.318 -> 0.269 (VN-100 slopes), mean 2D unchanged.
+  double ahrs_tilt_sigma = 0.12;
   double zero_velocity_sigma = 0.01;  ///< [m/s] while the front end reports a standstill
   double zero_rate_sigma = 0.002;     ///< [rad/s] per IMU sample, standstill gyro-bias measurement
   // Solver
