@@ -62,6 +62,7 @@ def main():
     top, height, vel, bias, err, yaw = ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], ax[2, 0], ax[2, 1]
     gt = read_tum(args.gt) if args.gt else None
     t0 = None
+    n_bias_runs = 0
     for i, run in enumerate(args.runs):
         name = os.path.basename(os.path.normpath(run))
         traj = read_tum(os.path.join(run, "trajectory.tum"))
@@ -77,7 +78,9 @@ def main():
         speed = np.sqrt(v["vx_b"] ** 2 + v["vy_b"] ** 2 + v["vz_b"] ** 2)
         vel.plot(v["t"] - t0, speed, label="%s speed" % name)
         if i == 0:
-            ok = v["radar_ok"] > 0
+            # Solves from the few points a standstill leaves come with sigmas of metres per second.
+            sigma = np.maximum(np.maximum(v["radar_sx"], v["radar_sy"]), v["radar_sz"])
+            ok = (v["radar_ok"] > 0) & (sigma < 0.5)
             rs = np.sqrt(v["radar_vx_b"] ** 2 + v["radar_vy_b"] ** 2 + v["radar_vz_b"] ** 2)
             vel.plot(v["t"][ok] - t0, rs[ok], ".", ms=2, c="k", label="radar ego-velocity")
         errors = os.path.join(run, "errors.csv")
@@ -88,9 +91,11 @@ def main():
         b = read_csv(os.path.join(run, "bias.csv"))
         if not np.any(b["bax"]) and not np.any(b["bay"]):
             continue  # an estimator without an accelerometer offset
+        # Colour per axis, line style per estimator (truth dashed), so every curve is named.
+        style = ("-", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))[n_bias_runs % 4]
+        n_bias_runs += 1
         for axis, c in zip("xyz", "rgb"):
-            bias.plot(b["t"] - t0, b["ba" + axis], c, alpha=1.0 if i == 0 else 0.5,
-                      label="%s b_a%s" % (name, axis) if i < 2 else None)
+            bias.plot(b["t"] - t0, b["ba" + axis], color=c, ls=style, lw=1.2, label="%s b_a%s" % (name, axis))
     if args.truth:
         import json
 
@@ -125,7 +130,7 @@ def main():
     yaw.set_ylabel("yaw error [deg]")
     for a in ax.flat:
         a.grid(alpha=0.3)
-        a.legend(fontsize=8)
+        a.legend(fontsize=6 if a is bias else 8, ncol=2 if a is bias else 1)
     if args.title:
         fig.suptitle(args.title)
     fig.tight_layout()
