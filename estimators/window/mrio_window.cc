@@ -14,6 +14,7 @@ MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
     : rig_(rig),
       front_(validatedOptions(options, "mrio-window options").front_end, rig),
       imu_frontend_(rig.T_bi),
+      window_options_(options),
       window_(options, rig),
       known_bin_(rig.radars.size(), 0.0) {
   front_.setRecordSlots(true);
@@ -180,9 +181,15 @@ std::vector<std::string> MrioWindow::notes() const {
   std::vector<double> t = window_.solveTimes();
   if (!t.empty()) {
     std::sort(t.begin(), t.end());
-    char buf[200];
-    std::snprintf(buf, sizeof buf, "window: %zu solves, median %.2f ms, p90 %.2f ms, max %.2f ms", t.size(),
-                  1e3 * t[t.size() / 2], 1e3 * t[std::min(t.size() - 1, t.size() * 9 / 10)], 1e3 * t.back());
+    char buf[320];
+    // How many solves stopped at the iteration or time cap before Ceres' convergence tests: a
+    // capped smoother's answer depends on its budget, so the user should see it.
+    std::snprintf(buf, sizeof buf,
+                  "window: %zu solves, median %.2f ms, p90 %.2f ms, max %.2f ms; %lld stopped at the cap "
+                  "(max_iterations %d, max_solve_time_s %g) before converging",
+                  t.size(), 1e3 * t[t.size() / 2], 1e3 * t[std::min(t.size() - 1, t.size() * 9 / 10)],
+                  1e3 * t.back(), static_cast<long long>(window_.stats().counter("window/solves_capped")),
+                  window_options_.max_iterations, window_options_.max_solve_time_s);
     notes.emplace_back(buf);
   }
   if (batch_solve_s_) {
