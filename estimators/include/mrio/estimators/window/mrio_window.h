@@ -41,7 +41,7 @@ class MrioWindow : public EstimatorBase {
   std::optional<BodyImu> last_imu_;
   std::vector<BodyImu> imu_since_slot_;          ///< body IMU samples since the newest window slot
   std::optional<NavState> last_front_end_slot_;  ///< the front end's state at the newest window slot
-  WindowOptions window_options_;  ///< as given (the fixed-lag smoother's caps, for its note)
+  WindowOptions window_options_;                 ///< as given (the fixed-lag smoother's caps, for its note)
   SlidingWindow window_;
   /// batch: every slot as it entered the window, and the fixed-lag smoother's states (guesses).
   struct BatchSlot {
