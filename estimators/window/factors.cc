@@ -68,7 +68,8 @@ RowLoss::Kind rowLossFromString(const std::string& name) {
 
 // ---------------------------------------------------------------- IMU
 
-ImuFactor::ImuFactor(const ImuPreintegration& preintegration) : pre_(preintegration) {
+ImuFactor::ImuFactor(const ImuPreintegration& preintegration, bool accel_bias_walk_rows)
+    : pre_(preintegration) {
   Eigen::Matrix<double, 15, 15> cov = Eigen::Matrix<double, 15, 15>::Zero();
   cov.topLeftCorner<9, 9>() = pre_.covariance();
   const double dt = pre_.dt();
@@ -82,6 +83,55 @@ ImuFactor::ImuFactor(const ImuPreintegration& preintegration) : pre_(preintegrat
   // L^T with L L^T = info: ||L^T r||^2 = r^T info r.
   sqrt_info_ =
       Eigen::LLT<Eigen::Matrix<double, 15, 15>>(0.5 * (info + info.transpose())).matrixL().transpose();
+  // The covariance is block diagonal (preintegration, accel walk, gyro walk), so is its square-root
+  // information: the accel-walk rows can be dropped alone.
+  if (!accel_bias_walk_rows) sqrt_info_.middleRows<3>(9).setZero();
+}
+
+AccelBiasRateFactor::AccelBiasRateFactor(double dt, double bias_walk, double rate_walk)
+    : dt_(dt),
+      inv_sigma_b_(1.0 / (bias_walk * std::sqrt(dt))),
+      inv_sigma_r_(1.0 / (rate_walk * std::sqrt(dt))) {}
+
+bool AccelBiasRateFactor::Evaluate(double const* const* parameters, double* residuals,
+                                   double** jacobians) const {
+  const Eigen::Map<const Vec3> ba_i(parameters[0] + 3), rate_i(parameters[1]), ba_j(parameters[2] + 3),
+      rate_j(parameters[3]);
+  Eigen::Map<Eigen::Matrix<double, 6, 1>> r(residuals);
+  r.head<3>() = (ba_j - ba_i - rate_i * dt_) * inv_sigma_b_;
+  r.tail<3>() = (rate_j - rate_i) * inv_sigma_r_;
+  if (!jacobians) return true;
+  using SpeedBiasJ = Eigen::Matrix<double, 6, kSpeedBiasSize, Eigen::RowMajor>;
+  using RateJ = Eigen::Matrix<double, 6, 3, Eigen::RowMajor>;
+  if (jacobians[0]) {
+    Eigen::Map<SpeedBiasJ> J(jacobians[0]);
+    J.setZero();
+    J.block<3, 3>(0, 3) = -Mat3::Identity() * inv_sigma_b_;
+  }
+  if (jacobians[1]) {
+    Eigen::Map<RateJ> J(jacobians[1]);
+    J.topRows<3>() = -Mat3::Identity() * dt_ * inv_sigma_b_;
+    J.bottomRows<3>() = -Mat3::Identity() * inv_sigma_r_;
+  }
+  if (jacobians[2]) {
+    Eigen::Map<SpeedBiasJ> J(jacobians[2]);
+    J.setZero();
+    J.block<3, 3>(0, 3) = Mat3::Identity() * inv_sigma_b_;
+  }
+  if (jacobians[3]) {
+    Eigen::Map<RateJ> J(jacobians[3]);
+    J.topRows<3>().setZero();
+    J.bottomRows<3>() = Mat3::Identity() * inv_sigma_r_;
+  }
+  return true;
+}
+
+bool Vector3PriorFactor::Evaluate(double const* const* parameters, double* residuals,
+                                  double** jacobians) const {
+  Eigen::Map<Vec3>{residuals} = (Eigen::Map<const Vec3>(parameters[0]) - x0_) * inv_sigma_;
+  if (jacobians && jacobians[0])
+    Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>{jacobians[0]} = Mat3::Identity() * inv_sigma_;
+  return true;
 }
 
 bool ImuFactor::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {

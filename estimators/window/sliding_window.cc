@@ -18,7 +18,7 @@ using CostList = std::vector<std::unique_ptr<ceres::CostFunction>>;
 using BlockList = std::vector<std::vector<int>>;
 
 // Block indices of a slot's factors: the slot's own pose and speed-bias, then the next slot's.
-constexpr int kPose = 0, kSpeedBias = 1, kNextPose = 2, kNextSpeedBias = 3;
+constexpr int kPose = 0, kSpeedBias = 1, kRate = 2;
 
 // The per-solve gauge (gauge: oldest_slot) holds what nothing observes; stiff compared with any
 // measurement in the window.
@@ -69,6 +69,7 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
   Eigen::Map<Vec3>{s.speed_bias.data()} = g.v_w;
   Eigen::Map<Vec3>{s.speed_bias.data() + 3} = g.accel_bias;
   Eigen::Map<Vec3>{s.speed_bias.data() + 6} = g.gyro_bias;
+  if (!slots_.empty()) s.accel_bias_rate = slots_.back().accel_bias_rate;
 
   if (slots_.empty()) {
     s.first = true;
@@ -189,6 +190,8 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     add(std::make_unique<BiasFactor>(b0, inv_sigma.asDiagonal()), {kSpeedBias});
     if (options_.gauge == "first_slot")
       add(std::make_unique<GaugeFactor>(s.pose.data(), kAnchorSigmaPosition, o.init_yaw_sigma), {kPose});
+    if (hasRate())
+      add(std::make_unique<Vector3PriorFactor>(Vec3::Zero(), options_.accel_bias_rate_init_sigma), {kRate});
   }
 }
 
@@ -200,6 +203,14 @@ void SlidingWindow::reintegrateIfNeeded(Slot& s) {
     s.imu_to_next->reintegrate(ba, bg);
     stats_.count("window/reintegrations");
   }
+}
+
+void SlidingWindow::betweenFactors(std::size_t k, CostList* costs) const {
+  const Slot& s = slots_[k];
+  costs->push_back(std::make_unique<ImuFactor>(*s.imu_to_next, !hasRate()));
+  if (hasRate())
+    costs->push_back(std::make_unique<AccelBiasRateFactor>(s.imu_to_next->dt(), noise_.accel_bias_walk,
+                                                           options_.accel_bias_rate_walk));
 }
 
 void SlidingWindow::solve() {
@@ -216,6 +227,7 @@ void SlidingWindow::solve() {
   for (Slot& s : slots_) {
     problem.AddParameterBlock(s.pose.data(), kPoseSize, &pose_manifold_);
     problem.AddParameterBlock(s.speed_bias.data(), kSpeedBiasSize);
+    if (hasRate()) problem.AddParameterBlock(s.accel_bias_rate.data(), 3);
   }
   CostList costs;
   const auto addResidual = [&](std::unique_ptr<ceres::CostFunction> c, std::vector<double*> params) {
@@ -223,14 +235,18 @@ void SlidingWindow::solve() {
     costs.push_back(std::move(c));
   };
   Slot& oldest = slots_.front();
-  if (prior_) addResidual(prior_->makeFactor(), {oldest.pose.data(), oldest.speed_bias.data()});
+  if (prior_) {
+    std::vector<double*> kept = {oldest.pose.data(), oldest.speed_bias.data()};
+    if (hasRate()) kept.push_back(oldest.accel_bias_rate.data());
+    addResidual(prior_->makeFactor(), kept);
+  }
   // Without the anchor's prior (a failed marginalisation dropped it) the oldest slot holds the gauge.
   if (options_.gauge == "oldest_slot" || (!prior_ && !oldest.first))
     addResidual(std::make_unique<GaugeFactor>(oldest.pose.data(), kGaugeSigmaPosition, kGaugeSigmaYaw),
                 {oldest.pose.data()});
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     Slot& s = slots_[k];
-    double* own[] = {s.pose.data(), s.speed_bias.data()};
+    double* own[] = {s.pose.data(), s.speed_bias.data(), s.accel_bias_rate.data()};
     CostList unary;
     BlockList blocks;
     unaryFactors(k, &unary, &blocks);
@@ -241,8 +257,13 @@ void SlidingWindow::solve() {
     }
     if (s.imu_to_next && k + 1 < slots_.size()) {
       Slot& n = slots_[k + 1];
-      addResidual(std::make_unique<ImuFactor>(*s.imu_to_next),
+      CostList between;
+      betweenFactors(k, &between);
+      addResidual(std::move(between[0]),
                   {s.pose.data(), s.speed_bias.data(), n.pose.data(), n.speed_bias.data()});
+      if (hasRate())
+        addResidual(std::move(between[1]), {s.speed_bias.data(), s.accel_bias_rate.data(),
+                                            n.speed_bias.data(), n.accel_bias_rate.data()});
     }
   }
 
@@ -273,24 +294,31 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
   ScopedTimer timer(stats_, "window_marginalization");
   Slot& s = slots_[0];
   Slot& n = slots_[1];
-  const std::vector<MarginalBlock> blocks = {{s.pose.data(), kPoseSize, true},
-                                             {s.speed_bias.data(), kSpeedBiasSize, false},
-                                             {n.pose.data(), kPoseSize, true},
-                                             {n.speed_bias.data(), kSpeedBiasSize, false}};
+  // The oldest slot's blocks first (they are removed), then the next slot's (they keep the prior).
+  std::vector<MarginalBlock> blocks = {{s.pose.data(), kPoseSize, true},
+                                       {s.speed_bias.data(), kSpeedBiasSize, false}};
+  if (hasRate()) blocks.push_back({s.accel_bias_rate.data(), 3, false});
+  const int removed = static_cast<int>(blocks.size());
+  const int next_pose = removed, next_speed_bias = removed + 1, next_rate = removed + 2;
+  blocks.push_back({n.pose.data(), kPoseSize, true});
+  blocks.push_back({n.speed_bias.data(), kSpeedBiasSize, false});
+  if (hasRate()) blocks.push_back({n.accel_bias_rate.data(), 3, false});
   CostList costs;
   BlockList cost_blocks;
   unaryFactors(0, &costs, &cost_blocks);
   if (prior_) {
     costs.push_back(prior_->makeFactor());
-    cost_blocks.push_back({kPose, kSpeedBias});
+    cost_blocks.push_back(hasRate() ? std::vector<int>{kPose, kSpeedBias, kRate}
+                                    : std::vector<int>{kPose, kSpeedBias});
   }
   if (s.imu_to_next) {
-    costs.push_back(std::make_unique<ImuFactor>(*s.imu_to_next));
-    cost_blocks.push_back({kPose, kSpeedBias, kNextPose, kNextSpeedBias});
+    betweenFactors(0, &costs);
+    cost_blocks.push_back({kPose, kSpeedBias, next_pose, next_speed_bias});
+    if (hasRate()) cost_blocks.push_back({kSpeedBias, kRate, next_speed_bias, next_rate});
   }
   std::vector<MarginalTerm> terms;
   for (std::size_t k = 0; k < costs.size(); ++k) terms.push_back({costs[k].get(), cost_blocks[k]});
-  MarginalizationResult result = marginalize(blocks, 2, terms, options_.marginalization_eps);
+  MarginalizationResult result = marginalize(blocks, removed, terms, options_.marginalization_eps);
   if (!result.J.allFinite() || !result.r0.allFinite()) {
     // Never carry a broken prior into every later solve: lose this slot's information instead.
     stats_.count("window/marginalization_failed");

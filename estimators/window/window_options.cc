@@ -7,6 +7,8 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("window_s", o.window_s);
   v.field("accel_bias_walk", o.accel_bias_walk);
   v.field("gyro_bias_walk", o.gyro_bias_walk);
+  v.field("accel_bias_rate_walk", o.accel_bias_rate_walk);
+  v.field("accel_bias_rate_init_sigma", o.accel_bias_rate_init_sigma);
   v.choice("gauge", o.gauge, {"first_slot", "oldest_slot"});
   v.field("solve_every_slots", o.solve_every_slots);
   v.field("doppler_sigma", o.doppler_sigma);
@@ -36,6 +38,8 @@ std::string WindowOptions::validate() const {
   if (!(window_s > 0.0 && window_s <= 60.0)) return "window_s must be in (0, 60] s";
   if (gauge != "first_slot" && gauge != "oldest_slot") return "gauge must be first_slot or oldest_slot";
   if (solve_every_slots < 1) return "solve_every_slots must be >= 1";
+  if (!(accel_bias_rate_walk >= 0.0)) return "accel_bias_rate_walk must be >= 0 (0: no rate state)";
+  if (!(accel_bias_rate_init_sigma > 0.0)) return "accel_bias_rate_init_sigma must be > 0";
   if (!(doppler_sigma > 0.0)) return "doppler_sigma must be > 0";
   if (robust_loss != "none" && robust_loss != "huber" && robust_loss != "cauchy")
     return "robust_loss must be none, huber or cauchy";

@@ -142,6 +142,17 @@ TEST(ImuFactor, ZeroOnConsistentStatesAndJacobiansMatch) {
     }
     // sqrt-information entries are ~1e3-1e5: compare relative to them.
     EXPECT_LT(test::jacobianError(factor, b, 1e-7), 1e-4) << "trial " << trial;
+    // Without its accel-walk rows (an AccelBiasRateFactor takes them over) the other rows are unchanged.
+    const ImuFactor no_walk(pre, false);
+    Eigen::Matrix<double, 15, 1> r_full, r_cut;
+    const double* p[] = {b[0].x.data(), b[1].x.data(), b[2].x.data(), b[3].x.data()};
+    ASSERT_TRUE(factor.Evaluate(p, r_full.data(), nullptr));
+    ASSERT_TRUE(no_walk.Evaluate(p, r_cut.data(), nullptr));
+    EXPECT_GT(r_full.segment<3>(9).norm(), 0.0);
+    EXPECT_EQ(r_cut.segment<3>(9).norm(), 0.0);
+    EXPECT_LT((r_cut.head<9>() - r_full.head<9>()).norm(), 1e-9 * r_full.norm());
+    EXPECT_LT((r_cut.tail<3>() - r_full.tail<3>()).norm(), 1e-9 * r_full.norm());
+    EXPECT_LT(test::jacobianError(no_walk, b, 1e-7), 1e-4) << "trial " << trial;
   }
 }
 
@@ -240,6 +251,28 @@ TEST(UnaryFactors, JacobiansMatch) {
     const Block anchor = test::randomPose(rng);
     const GaugeFactor gauge(anchor.x.data(), 0.1, 0.1);
     EXPECT_LT(test::jacobianError(gauge, {pose}), kJacobianTol);
+  }
+}
+
+TEST(AccelBiasRateFactor, ZeroOnARampAndJacobiansMatch) {
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Block sb_i = test::randomVector(rng, 9, 0.5), rate_i = test::randomVector(rng, 3, 0.01);
+    const double dt = 0.1;
+    Block sb_j = test::randomVector(rng, 9, 0.5), rate_j = rate_i;
+    for (int a = 0; a < 3; ++a) sb_j.x[3 + a] = sb_i.x[3 + a] + rate_i.x[a] * dt;  // on the ramp
+    const AccelBiasRateFactor f(dt, 2e-3, 1e-4);
+    double r[6];
+    const double* params[] = {sb_i.x.data(), rate_i.x.data(), sb_j.x.data(), rate_j.x.data()};
+    ASSERT_TRUE(f.Evaluate(params, r, nullptr));
+    for (double v : r) EXPECT_NEAR(v, 0.0, 1e-9);
+    rate_j.x[1] += 1e-3;  // the rate walked: only the rate rows see it, by 1e-3 / (1e-4 sqrt(dt))
+    ASSERT_TRUE(f.Evaluate(params, r, nullptr));
+    EXPECT_NEAR(r[4], 1e-3 / (1e-4 * std::sqrt(dt)), 1e-6);
+    EXPECT_NEAR(r[1], 0.0, 1e-9);
+    EXPECT_LT(test::jacobianError(f, {sb_i, rate_i, sb_j, rate_j}), kJacobianTol);
+    const Vector3PriorFactor prior(Vec3(0.001, -0.002, 0.0), 5e-3);
+    EXPECT_LT(test::jacobianError(prior, {rate_i}), kJacobianTol);
   }
 }
 

@@ -102,9 +102,10 @@ class SlotFeeder {
   std::mt19937 rng_;
 };
 
-/// Tangent directions [pose 6, speed-bias 9] of a global translation along axis i and a global yaw.
-Eigen::Matrix<double, 15, 4> unobservable(const NavState& s) {
-  Eigen::Matrix<double, 15, 4> N = Eigen::Matrix<double, 15, 4>::Zero();
+/// Tangent directions [pose 6, speed-bias 9, accel-bias rate 3 if the window has it] of a global
+/// translation along axis i and a global yaw (biases and their rate are body-frame: untouched).
+Eigen::MatrixXd unobservable(const NavState& s, int dim) {
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(dim, 4);
   for (int i = 0; i < 3; ++i) N(3 + i, i) = 1.0;
   const Vec3 z = Vec3::UnitZ();
   N.block<3, 1>(0, 3) = s.q_wb.conjugate() * z;
@@ -138,18 +139,20 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
       w.marginalizeOldest();
       const Eigen::MatrixXd H = w.prior()->information();
       const NavState oldest = oldestOf(w);
-      const Eigen::Matrix<double, 15, 4> N = unobservable(oldest);
+      const int dim = static_cast<int>(H.rows());
+      EXPECT_EQ(dim, 18) << factor;  // pose, speed-bias and the accelerometer bias's rate
+      const Eigen::MatrixXd N = unobservable(oldest, dim);
       for (int c = 0; c < 4; ++c)
         EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
             << factor << " marginalisation " << m << " direction " << c;
       // Roll is observed (gravity): the test would notice a prior that is simply empty.
-      Eigen::Matrix<double, 15, 1> roll = Eigen::Matrix<double, 15, 1>::Zero();
+      Eigen::VectorXd roll = Eigen::VectorXd::Zero(dim);
       const Vec3 x = Vec3::UnitX();
       roll.segment<3>(0) = oldest.q_wb.conjugate() * x;
       roll.segment<3>(3) = x.cross(oldest.p_wb);
       roll.segment<3>(6) = x.cross(oldest.v_w);
       EXPECT_GT((H * roll).norm(), 1e-3 * H.norm() * roll.norm()) << factor;
-      EXPECT_EQ(w.prior()->rank, 11) << factor;  // 15 minus the four unobservable directions
+      EXPECT_EQ(w.prior()->rank, dim - 4) << factor;  // all but the four unobservable directions
     }
   }
 }
@@ -168,8 +171,8 @@ TEST(WindowPrior, CarriesTheFirstSlotAnchor) {
   for (int m = 0; m < 2; ++m) {
     w.marginalizeOldest();
     const Eigen::MatrixXd H = w.prior()->information();
-    EXPECT_EQ(w.prior()->rank, 15) << "marginalisation " << m;
-    const Eigen::Matrix<double, 15, 4> N = unobservable(oldestOf(w));
+    EXPECT_EQ(w.prior()->rank, 18) << "marginalisation " << m;
+    const Eigen::MatrixXd N = unobservable(oldestOf(w), static_cast<int>(H.rows()));
     for (int c = 0; c < 4; ++c)
       EXPECT_GT(N.col(c).dot(H * N.col(c)), 1e3 * N.col(c).squaredNorm())
           << "marginalisation " << m << " direction " << c;
@@ -231,12 +234,14 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   const NavState& last = out.back().output.state;
   const double t = toSeconds(last.t);
   // Started from zero biases (0.15 m/s^2 and 1.2e-2 rad/s off). Accel bias and the horizontal
-  // gyro bias are seen through gravity as the yaw rate varies: measured 0.02 m/s^2 and 1.5e-4
-  // rad/s here; a sign error or a dropped bias term leaves them where they started.
-  EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 0.03) << last.accel_bias.transpose();
-  EXPECT_LT((last.gyro_bias - sc.b_g).head<2>().norm(), 3e-4) << last.gyro_bias.transpose();
+  // gyro bias are seen through gravity as the yaw rate varies: measured 5e-4 m/s^2 (the ramp is
+  // what the bias-rate state models; 6e-3 without it) and 4e-5 rad/s here; a sign error or a
+  // dropped bias term leaves them where they started.
+  EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 0.01) << last.accel_bias.transpose();
+  EXPECT_LT((last.gyro_bias - sc.b_g).head<2>().norm(), 1.5e-4) << last.gyro_bias.transpose();
   // The yaw-rate bias only through the Doppler lever arms (0.2 m, 3 cm/s noise): 30 s resolve it
-  // to ~2e-3 rad/s (1 sigma), from 1.2e-2 at the start; standstills do better in real runs.
+  // to ~2e-3 rad/s (1 sigma) by that argument, from 1.2e-2 at the start (measured here 3e-5, with
+  // its many points per slot); standstills do better in real runs.
   EXPECT_LT(std::abs(last.gyro_bias.z() - sc.b_g.z()), 6e-3) << last.gyro_bias.transpose();
   const Vec3 up_est = last.q_wb.conjugate() * Vec3::UnitZ(), up_true = sc.R(t).transpose() * Vec3::UnitZ();
   EXPECT_LT((up_est - up_true).norm(), 0.005);  // tilt: what the accel bias would corrupt

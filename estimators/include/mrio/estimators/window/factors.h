@@ -38,7 +38,9 @@ RowLoss::Kind rowLossFromString(const std::string& name);  ///< none | huber | c
 /// Blocks: pose_i, speed_bias_i, pose_j, speed_bias_j.
 class ImuFactor : public ceres::SizedCostFunction<15, kPoseSize, kSpeedBiasSize, kPoseSize, kSpeedBiasSize> {
  public:
-  explicit ImuFactor(const ImuPreintegration& preintegration);
+  /// `accel_bias_walk_rows`: false when an AccelBiasRateFactor models the accelerometer bias's
+  /// evolution instead (those three rows are then zero).
+  explicit ImuFactor(const ImuPreintegration& preintegration, bool accel_bias_walk_rows = true);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
  private:
@@ -144,6 +146,29 @@ class BiasFactor : public ceres::SizedCostFunction<6, kSpeedBiasSize> {
  private:
   Eigen::Matrix<double, 6, 1> b0_;
   Eigen::Matrix<double, 6, 6> L_;
+};
+
+/// Accelerometer bias with a rate (thermal drift is a ramp, not a random walk): between slots i, j
+///   r = [(b_a,j - b_a,i - rate_i dt) / (q_b sqrt(dt)); (rate_j - rate_i) / (q_r sqrt(dt))].
+/// Blocks: speed_bias_i, rate_i, speed_bias_j, rate_j.
+class AccelBiasRateFactor : public ceres::SizedCostFunction<6, kSpeedBiasSize, 3, kSpeedBiasSize, 3> {
+ public:
+  AccelBiasRateFactor(double dt, double bias_walk, double rate_walk);
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  double dt_, inv_sigma_b_, inv_sigma_r_;
+};
+
+/// A prior on a 3-vector block: r = (x - x0) / sigma. Block: the vector.
+class Vector3PriorFactor : public ceres::SizedCostFunction<3, 3> {
+ public:
+  Vector3PriorFactor(const Eigen::Vector3d& x0, double sigma) : x0_(x0), inv_sigma_(1.0 / sigma) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  Eigen::Vector3d x0_;
+  double inv_sigma_;
 };
 
 /// Gauge: holds the oldest slot's position and yaw, the four directions nothing in the window

@@ -79,6 +79,7 @@ class SlidingWindow {
     SlotInput in;
     std::array<double, kPoseSize> pose{};
     std::array<double, kSpeedBiasSize> speed_bias{};
+    std::array<double, 3> accel_bias_rate{};              ///< [m/s^2/s] used when accel_bias_rate_walk > 0
     std::unique_ptr<ImuPreintegration> imu_to_next;       ///< from this slot to the next (keeps its samples)
     Eigen::Vector3d gyro_mean = Eigen::Vector3d::Zero();  ///< raw gyro since the previous slot
     int gyro_count = 0;
@@ -95,6 +96,9 @@ class SlidingWindow {
   /// standstill_rate_settle_s / standstill_rate_lookahead_s trim it (the window sees the lookahead).
   bool calibratesGyro(std::size_t k) const;
   void reintegrateIfNeeded(Slot& s);
+  bool hasRate() const { return options_.accel_bias_rate_walk > 0.0; }
+  /// The IMU factor (and the bias-rate factor) between slots k and k+1.
+  void betweenFactors(std::size_t k, std::vector<std::unique_ptr<ceres::CostFunction>>* costs) const;
   EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
   NavState stateOf(const Slot& s) const;
 

@@ -13,11 +13,21 @@ struct WindowOptions {
   /// real-time estimate. Its Stage I noise densities are the window's IMU model (one IMU model).
   MrioEkfOptions front_end;
   double window_s = 2.5;  ///< [s] span of the window (oldest to newest slot)
-  /// [m/s^3/sqrt(Hz)] accelerometer bias walk of the window (<= 0: the front end's). A cold unit
-  /// drifts by tenths of m/s^2 over minutes, ~0.02 m/s^2 in the 10 s a turn needs to tell bias
-  /// from tilt: 0.02 / sqrt(10). Measured on simulated loops and slopes: vertical RMSE halves
-  /// against the front end's 2e-3, 2D unchanged.
-  double accel_bias_walk = 6e-3;
+  /// [m/s^2/s/sqrt(s)] > 0: each slot also holds the accelerometer bias's rate, and the rate walks
+  /// by this. A cold unit's bias settles by tenths of m/s^2 over minutes: a ramp whose slope
+  /// (~2e-3 m/s^2/s) changes over a few hundred seconds, 2e-3 / sqrt(300) ~ 1e-4. A ramp is
+  /// predictable, so the bias keeps what a turn told it about tilt for longer than a random walk
+  /// loose enough to follow the ramp would. 0: no rate state (the bias walks by accel_bias_walk).
+  double accel_bias_rate_walk = 1e-4;
+  double accel_bias_rate_init_sigma = 5e-3;  ///< [m/s^2/s] start prior on the rate
+  /// [m/s^3/sqrt(Hz)] accelerometer bias walk of the window (<= 0: the front end's); with the rate
+  /// state, the walk on top of the ramp. Measured on 20 simulated runs (mean 3D ATE / RTE / accel bias
+  /// error after the first minute), rate state 1e-4 with walk 2e-3 against no rate and walk 6e-3:
+  /// Pixhawk loops 0.188 / 0.53 % / 0.035 -> 0.177 / 0.43 % / 0.026, Pixhawk slopes 0.384 / 0.58 % /
+  /// 0.070 -> 0.377 / 0.52 % / 0.068, VN-100 loops 0.118 / 0.35 % / 0.017 -> 0.106 / 0.35 % / 0.014,
+  /// VN-100 slopes 0.269 / 0.48 % / 0.041 -> 0.269 / 0.50 % / 0.052 (the VN-100 compensates its own
+  /// temperature: no ramp to follow). Mean 2D unchanged.
+  double accel_bias_walk = 2e-3;
   /// [rad/s^2/sqrt(Hz)] gyro bias walk of the window (<= 0: the front end's). The window sees the
   /// bias through its lever-armed Doppler rows, so it keeps the looser walk the front end dropped:
   /// with the front end's 5e-6 its slope runs got worse (0.43 -> 0.62 m on seed 1).
