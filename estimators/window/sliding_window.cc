@@ -17,7 +17,7 @@ using Mat3 = Eigen::Matrix3d;
 using CostList = std::vector<std::unique_ptr<ceres::CostFunction>>;
 using BlockList = std::vector<std::vector<int>>;
 
-// Block indices of a slot's factors: the slot's own pose and speed-bias, then the next slot's.
+// Block indices of a slot's own factors (the marginalisation puts the next slot's after them).
 constexpr int kPose = 0, kSpeedBias = 1, kRate = 2;
 
 // The per-solve gauge (gauge: oldest_slot) holds what nothing observes; stiff compared with any
@@ -240,10 +240,14 @@ void SlidingWindow::solve() {
     if (hasRate()) kept.push_back(oldest.accel_bias_rate.data());
     addResidual(prior_->makeFactor(), kept);
   }
-  // Without the anchor's prior (a failed marginalisation dropped it) the oldest slot holds the gauge.
+  // Without the anchor's prior (a failed marginalisation dropped it) the oldest slot holds the gauge,
+  // and its bias rate gets the start prior again.
   if (options_.gauge == "oldest_slot" || (!prior_ && !oldest.first))
     addResidual(std::make_unique<GaugeFactor>(oldest.pose.data(), kGaugeSigmaPosition, kGaugeSigmaYaw),
                 {oldest.pose.data()});
+  if (hasRate() && !prior_ && !oldest.first)
+    addResidual(std::make_unique<Vector3PriorFactor>(Vec3::Zero(), options_.accel_bias_rate_init_sigma),
+                {oldest.accel_bias_rate.data()});
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     Slot& s = slots_[k];
     double* own[] = {s.pose.data(), s.speed_bias.data(), s.accel_bias_rate.data()};

@@ -1,6 +1,7 @@
-// mrio-window end to end on a simulated six-radar Pixhawk loop with its cold-tunnel accelerometer
-// drift: the smoothed trajectory against ground truth and the front end, the estimated
-// accelerometer bias against the simulator's true bias, and both output files.
+// mrio-window end to end on simulated six-radar loops (Pixhawk with its cold-tunnel accelerometer
+// drift, and VN-100): the smoothed trajectory against ground truth, the estimated accelerometer
+// bias against the simulator's true bias and against the front end's, both output files, and the
+// offline batch pass.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -45,7 +46,7 @@ std::string writeLoopBag(const std::filesystem::path& dir, const std::string& im
   return bag;
 }
 
-TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
+TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
   const test::TempDir tmp("mrio_window_e2e");
   const std::filesystem::path& dir = tmp.path();
   const std::string bag = writeLoopBag(dir);
@@ -93,7 +94,7 @@ TEST(SimulatedLoop, MrioWindowRefinesTiltAndBiasOverTheFrontEnd) {
   EXPECT_LT(win.rmse_2d, 0.10);
   EXPECT_LT(win.ate_3d, 0.35);
   EXPECT_LT(win.rte_pct, 0.9);
-  EXPECT_LT(bias_rms[1], 0.06);
+  EXPECT_LT(bias_rms[1], 0.1);  // ~2x measured: a bias left out of the IMU factor gives its 0.1-0.3 drift
 }
 
 // Where the window earns its keep: the accelerometer bias. On 20 full-length simulated runs its

@@ -73,10 +73,6 @@ class SlotFeeder {
       in.guess.accel_bias = w.newest().accel_bias;
       in.guess.gyro_bias = w.newest().gyro_bias;
     }
-    if (!w.empty()) {  // as mrio-window does: biases carried over from the window
-      in.guess.accel_bias = w.newest().accel_bias;
-      in.guess.gyro_bias = w.newest().gyro_bias;
-    }
     const Vec3 v_b = sc_.R(t).transpose() * sc_.v(t);
     for (int r = 0; r < static_cast<int>(rig_.radars.size()); ++r) {
       WindowScan scan;
@@ -127,34 +123,36 @@ NavState oldestOf(const SlidingWindow& w) {
 TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
   const Scenario sc;
   const Rig rig = sixRadarRig();
-  for (const char* factor : {"compressed", "per_point"}) {
-    WindowOptions o;
-    o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
-    o.doppler_factor = factor;
-    o.gauge = "oldest_slot";
-    SlidingWindow w(o, rig);
-    SlotFeeder feed(sc, rig, 1);
-    for (int k = 0; k < 4; ++k) feed.add(w, k);
-    for (int m = 0; m < 2; ++m) {  // the second prior is built on the first one
-      w.marginalizeOldest();
-      const Eigen::MatrixXd H = w.prior()->information();
-      const NavState oldest = oldestOf(w);
-      const int dim = static_cast<int>(H.rows());
-      EXPECT_EQ(dim, 18) << factor;  // pose, speed-bias and the accelerometer bias's rate
-      const Eigen::MatrixXd N = unobservable(oldest, dim);
-      for (int c = 0; c < 4; ++c)
-        EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
-            << factor << " marginalisation " << m << " direction " << c;
-      // Roll is observed (gravity): the test would notice a prior that is simply empty.
-      Eigen::VectorXd roll = Eigen::VectorXd::Zero(dim);
-      const Vec3 x = Vec3::UnitX();
-      roll.segment<3>(0) = oldest.q_wb.conjugate() * x;
-      roll.segment<3>(3) = x.cross(oldest.p_wb);
-      roll.segment<3>(6) = x.cross(oldest.v_w);
-      EXPECT_GT((H * roll).norm(), 1e-3 * H.norm() * roll.norm()) << factor;
-      EXPECT_EQ(w.prior()->rank, dim - 4) << factor;  // all but the four unobservable directions
+  for (const double rate_walk : {1e-4, 0.0})  // with and without the accelerometer bias's rate
+    for (const char* factor : {"compressed", "per_point"}) {
+      WindowOptions o;
+      o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
+      o.doppler_factor = factor;
+      o.gauge = "oldest_slot";
+      o.accel_bias_rate_walk = rate_walk;
+      SlidingWindow w(o, rig);
+      SlotFeeder feed(sc, rig, 1);
+      for (int k = 0; k < 4; ++k) feed.add(w, k);
+      for (int m = 0; m < 2; ++m) {  // the second prior is built on the first one
+        w.marginalizeOldest();
+        const Eigen::MatrixXd H = w.prior()->information();
+        const NavState oldest = oldestOf(w);
+        const int dim = static_cast<int>(H.rows());
+        EXPECT_EQ(dim, rate_walk > 0.0 ? 18 : 15) << factor;  // pose, speed-bias (, bias rate)
+        const Eigen::MatrixXd N = unobservable(oldest, dim);
+        for (int c = 0; c < 4; ++c)
+          EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
+              << factor << " marginalisation " << m << " direction " << c;
+        // Roll is observed (gravity): the test would notice a prior that is simply empty.
+        Eigen::VectorXd roll = Eigen::VectorXd::Zero(dim);
+        const Vec3 x = Vec3::UnitX();
+        roll.segment<3>(0) = oldest.q_wb.conjugate() * x;
+        roll.segment<3>(3) = x.cross(oldest.p_wb);
+        roll.segment<3>(6) = x.cross(oldest.v_w);
+        EXPECT_GT((H * roll).norm(), 1e-3 * H.norm() * roll.norm()) << factor;
+        EXPECT_EQ(w.prior()->rank, dim - 4) << factor;  // all but the four unobservable directions
+      }
     }
-  }
 }
 
 // gauge: first_slot anchors the first slot and the prior carries the anchor: full rank, with
@@ -162,20 +160,23 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
 TEST(WindowPrior, CarriesTheFirstSlotAnchor) {
   const Scenario sc;
   const Rig rig = sixRadarRig();
-  WindowOptions o;
-  o.max_solve_time_s = 10.0;
-  o.gauge = "first_slot";
-  SlidingWindow w(o, rig);
-  SlotFeeder feed(sc, rig, 1);
-  for (int k = 0; k < 4; ++k) feed.add(w, k);
-  for (int m = 0; m < 2; ++m) {
-    w.marginalizeOldest();
-    const Eigen::MatrixXd H = w.prior()->information();
-    EXPECT_EQ(w.prior()->rank, 18) << "marginalisation " << m;
-    const Eigen::MatrixXd N = unobservable(oldestOf(w), static_cast<int>(H.rows()));
-    for (int c = 0; c < 4; ++c)
-      EXPECT_GT(N.col(c).dot(H * N.col(c)), 1e3 * N.col(c).squaredNorm())
-          << "marginalisation " << m << " direction " << c;
+  for (const double rate_walk : {1e-4, 0.0}) {
+    WindowOptions o;
+    o.max_solve_time_s = 10.0;
+    o.gauge = "first_slot";
+    o.accel_bias_rate_walk = rate_walk;
+    SlidingWindow w(o, rig);
+    SlotFeeder feed(sc, rig, 1);
+    for (int k = 0; k < 4; ++k) feed.add(w, k);
+    for (int m = 0; m < 2; ++m) {
+      w.marginalizeOldest();
+      const Eigen::MatrixXd H = w.prior()->information();
+      EXPECT_EQ(w.prior()->rank, rate_walk > 0.0 ? 18 : 15) << "marginalisation " << m;
+      const Eigen::MatrixXd N = unobservable(oldestOf(w), static_cast<int>(H.rows()));
+      for (int c = 0; c < 4; ++c)
+        EXPECT_GT(N.col(c).dot(H * N.col(c)), 1e3 * N.col(c).squaredNorm())
+            << "marginalisation " << m << " direction " << c;
+    }
   }
 }
 
@@ -235,9 +236,12 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   const double t = toSeconds(last.t);
   // Started from zero biases (0.15 m/s^2 and 1.2e-2 rad/s off). Accel bias and the horizontal
   // gyro bias are seen through gravity as the yaw rate varies: measured 5e-4 m/s^2 (the ramp is
-  // what the bias-rate state models; 6e-3 without it) and 4e-5 rad/s here; a sign error or a
-  // dropped bias term leaves them where they started.
-  EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 0.01) << last.accel_bias.transpose();
+  // what the bias-rate state models; 6e-3 without it, which this bound rejects) and 4e-5 rad/s
+  // here; a sign error or a dropped bias term leaves them where they started.
+  EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 2e-3) << last.accel_bias.transpose();
+  // The ramp itself (measured within 1e-4 m/s^2/s per axis of the scenario's).
+  const Eigen::Map<const Vec3> rate(w.slots().front().accel_bias_rate.data());
+  EXPECT_LT((rate - sc.b_a_rate).norm(), 5e-4) << rate.transpose();
   EXPECT_LT((last.gyro_bias - sc.b_g).head<2>().norm(), 1.5e-4) << last.gyro_bias.transpose();
   // The yaw-rate bias only through the Doppler lever arms (0.2 m, 3 cm/s noise): 30 s resolve it
   // to ~2e-3 rad/s (1 sigma) by that argument, from 1.2e-2 at the start (measured here 3e-5, with

@@ -36,8 +36,8 @@ struct MrioEkfOptions {
   std::string heading_source = "gyro";  ///< "gyro" (Stage I yaw) or "ahrs" (IMU yaw, drift-compensated)
   /// [rad] AHRS roll/pitch fused into Stage I when present (<= 0 off). Weak on purpose: an AHRS tilt
   /// is accelerometer-derived, time-correlated and pulled by accelerations, not white noise at 10 Hz.
-  /// The window's derived 0.12 (WindowOptions) did not help here: 0.15 gave mean 3D ATE 0.275 -> 0.279 m
-  /// (Pixhawk loops) and 0.597 -> 0.609 m (slopes) on simulated runs.
+  /// Loosening it as the window does (WindowOptions: 0.12) did not help here: 0.15 gave mean 3D ATE
+  /// 0.275 -> 0.279 m (Pixhawk loops) and 0.597 -> 0.609 m (slopes) on simulated runs.
   double ahrs_tilt_sigma = 0.05;
   /// Gyro-bias calibration uses the interior of a standstill only. A robot rolling to a stop still
   /// turns by hundredths of deg/s for a second after the radar and IMU say static, and one starting

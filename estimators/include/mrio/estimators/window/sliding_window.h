@@ -1,7 +1,8 @@
 #pragma once
 // The back end of `mrio-window`: a fixed-lag smoother over radar time slots. Each slot holds
-// R_wb, p_w (pose block) and v_w, b_a, b_g (speed-bias block); consecutive slots are tied by IMU
-// preintegration and the bias random walk, every radar point adds a Doppler residual, standstills
+// R_wb, p_w (pose block), v_w, b_a, b_g (speed-bias block) and, unless accel_bias_rate_walk is 0,
+// the accelerometer bias's rate; consecutive slots are tied by IMU preintegration, the gyro bias's
+// random walk and the accelerometer bias's ramp, every radar point adds a Doppler residual, standstills
 // add zero-velocity and gyro-bias terms, an AHRS adds roll/pitch. When the window is longer than
 // its span the oldest slot is marginalised into a prior on the next one.
 #include <array>

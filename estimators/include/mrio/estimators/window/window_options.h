@@ -17,7 +17,8 @@ struct WindowOptions {
   /// by this. A cold unit's bias settles by tenths of m/s^2 over minutes: a ramp whose slope
   /// (~2e-3 m/s^2/s) changes over a few hundred seconds, 2e-3 / sqrt(300) ~ 1e-4. A ramp is
   /// predictable, so the bias keeps what a turn told it about tilt for longer than a random walk
-  /// loose enough to follow the ramp would. 0: no rate state (the bias walks by accel_bias_walk).
+  /// loose enough to follow the ramp would. 0: no rate state (the bias walks by accel_bias_walk,
+  /// which then wants to be looser: the earlier default without the rate was 6e-3).
   double accel_bias_rate_walk = 1e-4;
   double accel_bias_rate_init_sigma = 5e-3;  ///< [m/s^2/s] start prior on the rate
   /// [m/s^3/sqrt(Hz)] accelerometer bias walk of the window (<= 0: the front end's); with the rate
