@@ -126,14 +126,6 @@ bool AccelBiasRateFactor::Evaluate(double const* const* parameters, double* resi
   return true;
 }
 
-bool Vector3PriorFactor::Evaluate(double const* const* parameters, double* residuals,
-                                  double** jacobians) const {
-  Eigen::Map<Vec3>{residuals} = (Eigen::Map<const Vec3>(parameters[0]) - x0_) * inv_sigma_;
-  if (jacobians && jacobians[0])
-    Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>{jacobians[0]} = Mat3::Identity() * inv_sigma_;
-  return true;
-}
-
 bool ImuFactor::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
   const Mat3 R_i = poseQuat(parameters[0]).toRotationMatrix();
   const Vec3 p_i = posePos(parameters[0]);

@@ -34,6 +34,13 @@ ImuNoise noiseOf(const WindowOptions& w) {
           w.gyro_bias_walk > 0.0 ? w.gyro_bias_walk : o.gyro_bias_walk};
 }
 
+// Start prior on a slot's accelerometer-bias rate: zero, within accel_bias_rate_init_sigma.
+std::unique_ptr<LinearPriorFactor> ratePrior(const WindowOptions& o) {
+  return std::make_unique<LinearPriorFactor>(Eigen::MatrixXd(Mat3::Identity() / o.accel_bias_rate_init_sigma),
+                                             Eigen::VectorXd::Zero(3), std::vector<bool>{false},
+                                             std::vector<std::vector<double>>{{0.0, 0.0, 0.0}});
+}
+
 RowLoss lossOf(const WindowOptions& o) {
   RowLoss l;
   l.kind = rowLossFromString(o.robust_loss);
@@ -190,8 +197,7 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     add(std::make_unique<BiasFactor>(b0, inv_sigma.asDiagonal()), {kSpeedBias});
     if (options_.gauge == "first_slot")
       add(std::make_unique<GaugeFactor>(s.pose.data(), kAnchorSigmaPosition, o.init_yaw_sigma), {kPose});
-    if (hasRate())
-      add(std::make_unique<Vector3PriorFactor>(Vec3::Zero(), options_.accel_bias_rate_init_sigma), {kRate});
+    if (hasRate()) add(ratePrior(options_), {kRate});
   }
 }
 
@@ -246,8 +252,7 @@ void SlidingWindow::solve() {
     addResidual(std::make_unique<GaugeFactor>(oldest.pose.data(), kGaugeSigmaPosition, kGaugeSigmaYaw),
                 {oldest.pose.data()});
   if (hasRate() && !prior_ && !oldest.first)
-    addResidual(std::make_unique<Vector3PriorFactor>(Vec3::Zero(), options_.accel_bias_rate_init_sigma),
-                {oldest.accel_bias_rate.data()});
+    addResidual(ratePrior(options_), {oldest.accel_bias_rate.data()});
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     Slot& s = slots_[k];
     double* own[] = {s.pose.data(), s.speed_bias.data(), s.accel_bias_rate.data()};

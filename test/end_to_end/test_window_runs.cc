@@ -9,6 +9,9 @@
 #include <fstream>
 #include <iterator>
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "common/temp_dir.h"
 #include "mrio/core/trajectory.h"
@@ -46,23 +49,34 @@ std::string writeLoopBag(const std::filesystem::path& dir, const std::string& im
   return bag;
 }
 
+/// The request these tests send through `mrio compare`'s runner: `estimators` on `bag`, runs under
+/// dir/runs, no plots.
+CompareRequest loopRequest(const std::string& bag, const std::filesystem::path& dir,
+                           std::vector<std::string> estimators) {
+  CompareRequest req;
+  req.bags = {bag};
+  req.estimators = std::move(estimators);
+  req.out_dir = (dir / "runs").string();
+  req.plots = false;
+  return req;
+}
+
+/// accelBiasRms of one run's bias.csv (after 40 s).
+double runBiasRms(const CompareRow& r, const std::string& bag) {
+  return accelBiasRms((std::filesystem::path(r.run_dir) / "bias.csv").string(), bag, 40.0);
+}
+
 TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
   const test::TempDir tmp("mrio_window_e2e");
   const std::filesystem::path& dir = tmp.path();
   const std::string bag = writeLoopBag(dir);
-
-  CompareRequest req;
-  req.bags = {bag};
-  req.estimators = {"mrio-ekf", "mrio-window"};
-  req.out_dir = (dir / "runs").string();
-  req.plots = false;
-  const std::vector<CompareRow> rows = compareRuns(req);
+  const std::vector<CompareRow> rows = compareRuns(loopRequest(bag, dir, {"mrio-ekf", "mrio-window"}));
   ASSERT_EQ(rows.size(), 2u);
   std::vector<double> bias_rms;
   for (const CompareRow& r : rows) {
     ASSERT_TRUE(r.run.ok) << r.estimator << ": " << r.run.error;
     ASSERT_TRUE(r.errors.has_value()) << r.estimator << ": " << r.eval_error;
-    bias_rms.push_back(accelBiasRms((std::filesystem::path(r.run_dir) / "bias.csv").string(), bag, 40.0));
+    bias_rms.push_back(runBiasRms(r, bag));
     ASSERT_TRUE(r.bias.has_value()) << r.estimator;  // compare's own figure (after 60 s)
     std::cout << r.estimator << ": 2D RMSE " << r.errors->rmse_2d << " m, 3D ATE " << r.errors->ate_3d
               << " m, RMSE Z " << r.errors->rmse_z << " m, RTE " << r.errors->rte_pct << " %, accel bias RMS "
@@ -94,7 +108,7 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
   EXPECT_LT(win.rmse_2d, 0.10);
   EXPECT_LT(win.ate_3d, 0.35);
   EXPECT_LT(win.rte_pct, 0.9);
-  EXPECT_LT(bias_rms[1], 0.1);  // ~2x measured: a bias left out of the IMU factor gives its 0.1-0.3 drift
+  EXPECT_LT(bias_rms[1], 0.06);
 }
 
 // Where the window earns its keep: the accelerometer bias. On 20 full-length simulated runs its
@@ -106,17 +120,12 @@ TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
   const test::TempDir tmp("mrio_window_bias_e2e");
   const std::filesystem::path& dir = tmp.path();
   const std::string bag = writeLoopBag(dir, "vn100");
-  CompareRequest req;
-  req.bags = {bag};
-  req.estimators = {"mrio-ekf", "mrio-window"};
-  req.out_dir = (dir / "runs").string();
-  req.plots = false;
-  const std::vector<CompareRow> rows = compareRuns(req);
+  const std::vector<CompareRow> rows = compareRuns(loopRequest(bag, dir, {"mrio-ekf", "mrio-window"}));
   ASSERT_EQ(rows.size(), 2u);
   std::vector<double> bias_rms;
   for (const CompareRow& r : rows) {
     ASSERT_TRUE(r.run.ok) << r.estimator << ": " << r.run.error;
-    bias_rms.push_back(accelBiasRms((std::filesystem::path(r.run_dir) / "bias.csv").string(), bag, 40.0));
+    bias_rms.push_back(runBiasRms(r, bag));
     std::cout << r.estimator << ": accel bias RMS " << bias_rms.back() << " m/s^2 after 40 s\n";
   }
   EXPECT_LT(bias_rms[1], 0.8 * bias_rms[0]);
@@ -129,11 +138,7 @@ TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
 TEST(SimulatedLoop, MrioWindowBatchSmoothsTheWholeRun) {
   const test::TempDir tmp("mrio_window_batch_e2e");
   const std::filesystem::path& dir = tmp.path();
-  CompareRequest req;
-  req.bags = {writeLoopBag(dir)};
-  req.estimators = {"mrio-window"};
-  req.out_dir = (dir / "runs").string();
-  req.plots = false;
+  CompareRequest req = loopRequest(writeLoopBag(dir), dir, {"mrio-window"});
   req.config.estimators.mrio_window.batch = true;
   const std::vector<CompareRow> rows = compareRuns(req);
   ASSERT_EQ(rows.size(), 1u);

@@ -271,8 +271,6 @@ TEST(AccelBiasRateFactor, ZeroOnARampAndJacobiansMatch) {
     EXPECT_NEAR(r[4], 1e-3 / (1e-4 * std::sqrt(dt)), 1e-6);
     EXPECT_NEAR(r[1], 0.0, 1e-9);
     EXPECT_LT(test::jacobianError(f, {sb_i, rate_i, sb_j, rate_j}), kJacobianTol);
-    const Vector3PriorFactor prior(Vec3(0.001, -0.002, 0.0), 5e-3);
-    EXPECT_LT(test::jacobianError(prior, {rate_i}), kJacobianTol);
   }
 }
 

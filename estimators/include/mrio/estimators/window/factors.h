@@ -160,17 +160,6 @@ class AccelBiasRateFactor : public ceres::SizedCostFunction<6, kSpeedBiasSize, 3
   double dt_, inv_sigma_b_, inv_sigma_r_;
 };
 
-/// A prior on a 3-vector block: r = (x - x0) / sigma. Block: the vector.
-class Vector3PriorFactor : public ceres::SizedCostFunction<3, 3> {
- public:
-  Vector3PriorFactor(const Eigen::Vector3d& x0, double sigma) : x0_(x0), inv_sigma_(1.0 / sigma) {}
-  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
-
- private:
-  Eigen::Vector3d x0_;
-  double inv_sigma_;
-};
-
 /// Gauge: holds the oldest slot's position and yaw, the four directions nothing in the window
 /// observes. r = [(p - p0) / sigma_p; e_z^T Log(R_wb R0^T) / sigma_yaw]. Block: pose.
 class GaugeFactor : public ceres::SizedCostFunction<4, kPoseSize> {
