@@ -78,4 +78,19 @@ std::vector<RadarScan> MissingScanFiller::due(Timestamp t) {
   return out;
 }
 
+std::optional<double> silentSlotSigma(const std::vector<SlotScan>& scans, int solved_points, const Rig& rig,
+                                      int min_radars, int min_points, double zero_doppler_abs) {
+  if (min_radars <= 0 || solved_points >= min_points) return std::nullopt;
+  std::vector<int> radars;
+  double lever_speed = 0.0;
+  for (const SlotScan& s : scans) {
+    const int id = s.scan->radar_id;
+    if (std::find(radars.begin(), radars.end(), id) == radars.end()) radars.push_back(id);
+    lever_speed =
+        std::max(lever_speed, s.omega_b.cross(rig.radars[static_cast<std::size_t>(id)].T_br.p).norm());
+  }
+  if (static_cast<int>(radars.size()) < min_radars) return std::nullopt;
+  return zero_doppler_abs + lever_speed;
+}
+
 }  // namespace mrio

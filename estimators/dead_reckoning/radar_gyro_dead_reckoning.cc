@@ -11,6 +11,8 @@ namespace mrio {
 namespace {
 // [s] the radar slot period, and the longest gap over which one velocity confirms another.
 constexpr double kMinSlotGap = 0.1, kMaxSlotGap = 0.25;
+// A silent slot is a stop when the held speed is within this many of its sigmas of zero.
+constexpr double kSilentStopSigmas = 3.0;
 }  // namespace
 
 void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
@@ -18,6 +20,8 @@ void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.field("slot_window_s", o.slot_window_s);
   v.field("max_accel", o.max_accel);
+  v.field("radar_max_sigma", o.radar_max_sigma);
+  v.field("silent_min_radars", o.silent_min_radars);
   v.field("rate_settle_s", o.rate_settle_s);
   v.field("rate_lookahead_s", o.rate_lookahead_s);
 }
@@ -27,6 +31,8 @@ std::string DeadReckoningOptions::validate() const {
     if (!e.empty()) return e;
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (!(max_accel > 0.0)) return "max_accel must be > 0";
+  if (!(radar_max_sigma > 0.0)) return "radar_max_sigma must be > 0";
+  if (silent_min_radars < 0) return "silent_min_radars must be >= 0";
   if (!(rate_settle_s >= 0.0 && rate_lookahead_s >= 0.0))
     return "rate_settle_s and rate_lookahead_s must be >= 0";
   return "";
@@ -34,6 +40,7 @@ std::string DeadReckoningOptions::validate() const {
 
 RadarGyroDeadReckoning::RadarGyroDeadReckoning(const DeadReckoningOptions& options, const Rig& rig)
     : options_(options),
+      rig_(rig),
       imu_frontend_(rig.T_bi),
       ego_solver_(options.ego_velocity, rig),
       standstill_(options.standstill),
@@ -59,12 +66,17 @@ void RadarGyroDeadReckoning::addImu(const ImuSample& raw) {
   if (is_static) {
     // Standstill: the mean gyro over its interior is the bias (until there is one, the detector's
     // window mean); the mean specific force gives the tilt.
-    static_gyro_.add(imu.t, standstill_.staticDuration(imu.t), imu.gyro_b);
-    static_gyro_.release(imu.t, [&](const Eigen::Vector3d& g) {
-      static_gyro_sum_ += g;
+    static_gyro_.add(imu.t, standstill_.staticDuration(imu.t), {imu.t, imu.gyro_b});
+    static_gyro_.release(imu.t, [&](const std::pair<Timestamp, Eigen::Vector3d>& g) {
+      if (static_gyro_n_ == 0) static_gyro_first_ = g.first;
+      static_gyro_last_ = g.first;
+      static_gyro_sum_ += g.second;
       ++static_gyro_n_;
     });
-    if (static_gyro_n_ > 0) {
+    // The interior mean replaces the bias only once it spans the detector's own window: the mean
+    // of a few samples is off by more than max_rate and would end the standstill as a "turn".
+    if (static_gyro_n_ > 0 &&
+        toSeconds(static_gyro_last_ - static_gyro_first_) >= options_.standstill.window_s) {
       b_g_ = static_gyro_sum_ / static_gyro_n_;
     } else if (!initialized_) {
       b_g_ = standstill_.meanGyro();
@@ -98,7 +110,16 @@ void RadarGyroDeadReckoning::processSlot() {
   const Timestamp t_slot = slots_.firstTime();
   const Eigen::Vector3d omega =
       last_imu_ ? Eigen::Vector3d(last_imu_->gyro_b - b_g_) : Eigen::Vector3d::Zero();
-  EgoVelocityResult ego = ego_solver_.solve(slots_.take(v_b_, &slot_storage_), &stats_);
+  const std::vector<SlotScan> scans = slots_.take(v_b_, &slot_storage_);
+  EgoVelocityResult ego = ego_solver_.solve(scans, &stats_);
+  const std::optional<double> silent =
+      silentSlotSigma(scans, ego.n_points, rig_, options_.silent_min_radars, options_.ego_velocity.min_points,
+                      options_.ego_velocity.zero_doppler_abs);
+  const bool silent_stop = silent && v_b_.norm() < kSilentStopSigmas * *silent;
+  if (silent_stop) stats_.count("radar/silent_stops");
+  const bool certain =
+      ego.ok() && ego.cov.diagonal().maxCoeff() < options_.radar_max_sigma * options_.radar_max_sigma;
+  if (ego.ok() && !certain) stats_.count("radar/uncertain_velocity");
   using Verdict = StandstillDetector::RadarVerdict;
   // Plausibility instead of a filter: no vehicle changes speed faster than max_accel (a standing
   // robot that sees only walking people gets their velocity from the solve). A bigger change, as
@@ -108,26 +129,31 @@ void RadarGyroDeadReckoning::processSlot() {
     return (ego.v_b - from).norm() < options_.max_accel * dt + 0.2;
   };
   bool plausible = !last_velocity_t_ || reachable(v_b_, last_velocity_t_);
-  if (ego.ok() && !plausible && candidate_ && toSeconds(t_slot - candidate_->t) <= kMaxSlotGap &&
+  if (certain && !plausible && candidate_ && toSeconds(t_slot - candidate_->t) <= kMaxSlotGap &&
       reachable(candidate_->v_b, candidate_->t)) {
     plausible = true;
     stats_.count("radar/confirmed_velocity_jump");
   }
-  if (ego.ok() && !plausible) {
+  if (certain && !plausible) {
     stats_.count("radar/implausible_velocity");
     candidate_ = Candidate{t_slot, ego.v_b};
   }
-  if (ego.ok() && plausible) {
+  if (certain && plausible) {
     last_velocity_t_ = t_slot;
     candidate_.reset();
   }
-  const bool moving = plausible && ego.status == EgoVelocityResult::Status::kOk &&
+  const bool moving = certain && plausible && ego.status == EgoVelocityResult::Status::kOk &&
                       ego.v_b.norm() > options_.standstill.moving_speed;
-  standstill_.addRadar(t_slot, ego.status == EgoVelocityResult::Status::kStatic ? Verdict::kStatic
-                               : moving                                         ? Verdict::kMoving
-                                                                                : Verdict::kNone);
+  const bool static_verdict = ego.status == EgoVelocityResult::Status::kStatic || silent_stop;
+  standstill_.addRadar(t_slot, static_verdict ? Verdict::kStatic
+                               : moving       ? Verdict::kMoving
+                                              : Verdict::kNone);
   if (!initialized_) return;
-  if (ego.ok() && plausible) v_b_ = ego.v_b;
+  if (certain && plausible) v_b_ = ego.v_b;
+  if (silent_stop) {
+    v_b_.setZero();
+    last_velocity_t_ = t_slot;
+  }
   NavState state;
   state.t = last_imu_ ? last_imu_->t : 0;
   state.q_wb = q_wb_;

@@ -217,18 +217,8 @@ std::string MrioEkf::headingBudgetNote() const {
 
 std::optional<double> MrioEkf::silentRadarSigma(const std::vector<SlotScan>& scans,
                                                 const EgoVelocityResult& ego) const {
-  if (options_.silent_radar_min_radars <= 0 || ego.n_points >= options_.ego_velocity.min_points)
-    return std::nullopt;
-  std::vector<int> radars;
-  double lever_speed = 0.0;
-  for (const SlotScan& s : scans) {
-    const int id = s.scan->radar_id;
-    if (std::find(radars.begin(), radars.end(), id) == radars.end()) radars.push_back(id);
-    lever_speed =
-        std::max(lever_speed, s.omega_b.cross(rig_.radars[static_cast<std::size_t>(id)].T_br.p).norm());
-  }
-  if (static_cast<int>(radars.size()) < options_.silent_radar_min_radars) return std::nullopt;
-  return options_.ego_velocity.zero_doppler_abs + lever_speed;
+  return silentSlotSigma(scans, ego.n_points, rig_, options_.silent_radar_min_radars,
+                         options_.ego_velocity.min_points, options_.ego_velocity.zero_doppler_abs);
 }
 
 void MrioEkf::applySilentRadar(double sigma) {

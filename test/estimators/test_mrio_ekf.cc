@@ -137,8 +137,9 @@ struct SimOptions {
   /// [s] the slot starting here reports the Doppler of ghost_v_b (a ghost-dominated frame; < 0: none)
   double ghost_at = -1.0;
   Vec3 ghost_v_b = Vec3(-1.6, 0.0, 0.0);
-  /// [s] until then every scan also holds 4 ghost / person points with random Doppler (+-2 m/s)
-  double ghosts_until = -1.0;
+  /// [s] from ghosts_from until ghosts_until every scan also holds 4 ghost / person points with
+  /// random Doppler (+-2 m/s)
+  double ghosts_from = -1e9, ghosts_until = -1.0;
   bool publish_empty_scans = true;  ///< false: a scan with no point is not published at all
   /// Every IMU sample reports this orientation q_wi (a driver's constant; unset: none reported)
   std::optional<Eigen::Quaterniond> reported_q_wi;
@@ -220,7 +221,7 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         e.scan.points.push_back(p);
       }
       std::uniform_real_distribution<double> u(-1.0, 1.0);
-      for (int g = 0; t < so.ghosts_until && g < 4; ++g) {
+      for (int g = 0; t >= so.ghosts_from && t < so.ghosts_until && g < 4; ++g) {
         RadarPoint p;
         p.p_r = Vec3(3.0 + 2.0 * u(rng), 2.0 * u(rng), 0.5 * u(rng));
         p.doppler = 2.0 * u(rng);
@@ -251,12 +252,8 @@ const MrioEkfOptions& defaultMrioEkfOptions() {
   return o;
 }
 
-RunResult runEstimator(const std::string& mode, const Motion& run, const SimOptions& so, const Rig& rig,
-                       double t_moving = 3.0, const MrioEkfOptions& options = defaultMrioEkfOptions(),
-                       const std::string& estimator = "mrio-ekf") {
-  EstimatorSettings settings;
-  settings.mrio_ekf = options;
-  settings.mrio_ekf.stage2.mode = mode;
+RunResult runSettings(const std::string& estimator, const EstimatorSettings& settings, const Motion& run,
+                      const SimOptions& so, const Rig& rig, double t_moving = 3.0) {
   std::unique_ptr<Estimator> est = createEstimator(estimator, settings, rig);
   EXPECT_EQ(est->name(), estimator);
   RunResult res;
@@ -287,6 +284,15 @@ RunResult runEstimator(const std::string& mode, const Motion& run, const SimOpti
   if (res.stats.counter("init/time_ns") != 0)
     res.init_time_s = toSeconds(res.stats.counter("init/time_ns") - t0);
   return res;
+}
+
+RunResult runEstimator(const std::string& mode, const Motion& run, const SimOptions& so, const Rig& rig,
+                       double t_moving = 3.0, const MrioEkfOptions& options = defaultMrioEkfOptions(),
+                       const std::string& estimator = "mrio-ekf") {
+  EstimatorSettings settings;
+  settings.mrio_ekf = options;
+  settings.mrio_ekf.stage2.mode = mode;
+  return runSettings(estimator, settings, run, so, rig, t_moving);
 }
 
 struct Case {
@@ -624,6 +630,40 @@ TEST(DeadReckoning, IgnoresASingleGhostSlotAfterABlindSpell) {
             << ghost.final_error_2d << " m with the ghost slot\n";
   EXPECT_GE(ghost.stats.counter("radar/implausible_velocity"), 1);
   EXPECT_LT(std::abs(ghost.final_error_2d - clean.final_error_2d), 0.05);
+}
+
+// A mid-run stop behind static clutter removal, where the radars see only ghosts and people (4
+// points of random Doppler per scan; found on an independently written simulator): their solves
+// read metres per second with sigmas of tenths, and two in a row often agree. The yardstick must
+// hold the stop: uncertain solves (radar_max_sigma) are neither its velocity nor a "moving"
+// verdict, and a slot of silent radars at a crawl is a stop. Measured: 0.037 m with the ghosts,
+// 0.038 m without, 0.88 m taking them. The gyro bias is the start standstill's mean (truth 0.004
+// rad/s on z; the mean of its first interior sample, 2e-4, once ended that standstill as a "turn"
+// and left the heading drifting: 0.2 m off here).
+TEST(DeadReckoning, HoldsAStopWhereOnlyGhostsMove) {
+  StopAndGoRun run;
+  SimOptions so;
+  so.clutter_gate = 0.0625;
+  so.doppler_sigma = 0.005;  // no noisy static point passes the gate at rest
+  so.ghosts_from = run.t_stop + 1.0;
+  so.ghosts_until = run.t_stop + 1.0 + run.hold;
+  const Rig rig = fourRadarRig(so.T_bi);
+  const RunResult held = runEstimator("3d", run, so, rig, 3.0, defaultMrioEkfOptions(), "dead-reckoning");
+  SimOptions quiet = so;
+  quiet.ghosts_until = -1.0;
+  const RunResult clean = runEstimator("3d", run, quiet, rig, 3.0, defaultMrioEkfOptions(), "dead-reckoning");
+  EstimatorSettings trusting;
+  trusting.dead_reckoning.radar_max_sigma = 1e9;
+  const RunResult taken = runSettings("dead-reckoning", trusting, run, so, rig);
+  std::cout << "dead reckoning through a stop with ghosts: final 2D error " << held.final_error_2d
+            << " m; without ghosts " << clean.final_error_2d << " m; taking the ghosts "
+            << taken.final_error_2d << " m\n";
+  EXPECT_GT(held.stats.counter("radar/uncertain_velocity"), 20);
+  EXPECT_GT(held.stats.counter("radar/silent_stops"), 10);
+  ASSERT_FALSE(held.outputs.empty());
+  EXPECT_NEAR(held.outputs.back().state.gyro_bias.z(), so.gyro_bias_i.z(), 3e-4);
+  EXPECT_LT(held.final_error_2d, 0.05);
+  EXPECT_GT(taken.final_error_2d, 5.0 * held.final_error_2d);
 }
 
 TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {

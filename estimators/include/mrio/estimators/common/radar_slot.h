@@ -5,8 +5,10 @@
 // every Doppler to one reference time (motion compensation inside the slot).
 #include <Eigen/Core>
 #include <algorithm>
+#include <optional>
 #include <vector>
 
+#include "mrio/core/rig.h"
 #include "mrio/core/types.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
 
@@ -37,6 +39,14 @@ class RadarSlotAssembler {
   std::vector<RadarScan> scans_;
   std::vector<Eigen::Vector3d> v_pred_, omega_;
 };
+
+/// Static clutter removal drops every point slower than zero_doppler_abs, so a slot in which at
+/// least `min_radars` radars reported and the solve kept fewer than `min_points` says v_b = 0 to
+/// within zero_doppler_abs plus the largest lever-arm speed |omega x p_br|: that sigma, or nullopt
+/// when the slot is no such slot (min_radars <= 0: never). Whether silence means "stopped" or
+/// "blind while driving" is the caller's test against its own velocity.
+std::optional<double> silentSlotSigma(const std::vector<SlotScan>& scans, int solved_points, const Rig& rig,
+                                      int min_radars, int min_points, double zero_doppler_abs);
 
 /// Some drivers publish nothing, not an empty cloud, when clutter removal leaves no point (a robot
 /// at rest). Once no radar has reported for `after_periods` radar periods, due() stands in one empty

@@ -3,6 +3,7 @@
 // every detected standstill), position from the latest radar ego-velocity rotated into the
 // world. No accelerometer beyond the initial tilt. An EKF that loses to this has a bug.
 #include <optional>
+#include <utility>
 
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/common/estimator_base.h"
@@ -25,6 +26,15 @@ struct DeadReckoningOptions {
   StandstillOptions standstill;
   double slot_window_s = 0.095;
   double max_accel = 5.0;  ///< [m/s^2] radar velocities implying more are ignored
+  /// [m/s] a solve with any axis sigma above this is neither taken nor a "moving" verdict: a
+  /// robot at rest behind static clutter removal sees only ghosts and people, whose solves read
+  /// metres per second with sigmas of tenths (mrio-ekf's radar_moving_max_sigma, same default).
+  double radar_max_sigma = 0.25;
+  /// A slot in which this many radars reported (nearly) nothing, while the held velocity is within
+  /// 3 sigma of the silence's zero (silentSlotSigma), is a stop: clutter removal leaves nothing of a
+  /// robot rolling slower than its gate. Silence at speed is a blind spell and holds the velocity.
+  /// 0: never.
+  int silent_min_radars = 3;
   /// The gyro bias is the mean over a standstill's interior, as mrio-ekf takes it: samples within
   /// rate_settle_s of its start or rate_lookahead_s of its end are left out (a robot rolling to a
   /// stop or starting a pivot turns by less than any detector threshold; averaged in, that turned
@@ -46,6 +56,7 @@ class RadarGyroDeadReckoning : public EstimatorBase {
  private:
   void processSlot();
   DeadReckoningOptions options_;
+  Rig rig_;
   ImuFrontend imu_frontend_;
   EgoVelocitySolver ego_solver_;
   StandstillDetector standstill_;
@@ -65,9 +76,10 @@ class RadarGyroDeadReckoning : public EstimatorBase {
   RadarSlotAssembler slots_;
   std::vector<RadarScan> slot_storage_;
   // Gyro samples of the current standstill's interior, and the sum of those released.
-  StandstillInterior<Eigen::Vector3d> static_gyro_;
+  StandstillInterior<std::pair<Timestamp, Eigen::Vector3d>> static_gyro_;
   Eigen::Vector3d static_gyro_sum_ = Eigen::Vector3d::Zero();
   int static_gyro_n_ = 0;
+  Timestamp static_gyro_first_ = 0, static_gyro_last_ = 0;  ///< span of the released samples
   bool was_static_ = false;
 };
 
