@@ -25,6 +25,13 @@ add_subdirectory(fuzz)
 mrio_add_test_suite(test_sim sim mrio_sim mrio_drivers mrio_ros::rosbag)
 mrio_add_test_suite(test_pipeline pipeline mrio_pipeline)
 
+# The estimators on a loop from the independent simulator (tools/scripts/independent_sim.py), through
+# the command line. Skipped (exit 77) where Debian's python3-numpy / -rosbag / -sensor-msgs are missing.
+add_test(NAME CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/end_to_end/cross_generator.py $<TARGET_FILE:mrio>)
+set_tests_properties(CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop PROPERTIES
+  SKIP_RETURN_CODE 77 TIMEOUT 600)
+
 # The live node on a real ROS master (roscore, rosbag play), against the offline run of the same
 # bag. Skipped (exit 77) where Debian's python3-roslaunch / python3-rosbag are missing; serial
 # because the player runs at 4x real time.

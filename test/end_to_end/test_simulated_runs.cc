@@ -52,8 +52,8 @@ TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
   const TrajectoryErrors& ekf = *rows[0].errors;
   const TrajectoryErrors& dr = *rows[1].errors;
   EXPECT_NEAR(ekf.gt_path_length, 37.9, 1.0);
-  // Measured (seed 3): six radars 0.020 m (Pixhawk) / 0.039 m (VN-100), RTE 0.28 / 0.31 %; front radar
-  // only 0.20 / 0.21 m, RTE 2.0 / 2.0 % (before the Doppler-bin solve and the standstill gates: 0.064 /
+  // Measured (seed 3): six radars 0.016 m (Pixhawk) / 0.033 m (VN-100), RTE 0.30 / 0.30 %; front radar
+  // only 0.18 / 0.20 m, RTE 2.0 / 2.0 % (before the Doppler-bin solve and the standstill gates: 0.064 /
   // 0.051 m six radars, 0.27 / 0.29 m front). The bounds are ~2x those. A Doppler sign error or a radar
   // rotated 90 deg ends metres off; an ignored accelerometer offset of this size (0.05-0.35 m/s^2)
   // integrated over the 0.1 s between radar slots, or a lever arm dropped in the 0.3 rad/s turns,
@@ -66,8 +66,16 @@ TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
   // nothing else, which on this loop is already good to 0.03-0.06 deg; the EKF's velocity updates
   // also move its gyro bias while driving, which measured 0.05-0.10 deg. Within 0.1 deg of it; a
   // dropped lever arm or a sign error in the rate term costs degrees.
+  // With the front radar alone both are dominated by its poor vertical velocity; the yardstick's
+  // RTE there is lower by cancellation, not by accuracy: its height error follows its own tilt
+  // error, which the RTE's start-frame alignment removes (measured: EKF 1.97 % with tilt 0.41 and
+  // z 1.55 % of each 10 m; yardstick 1.75 % with 0.98 and 1.73 %). There the EKF must be better in
+  // 3D instead (measured 0.49 m against 0.55 m).
   EXPECT_LT(ekf.rmse_2d, dr.rmse_2d);
-  EXPECT_LT(ekf.rte_pct, dr.rte_pct);
+  EXPECT_LT(ekf.ate_3d, dr.ate_3d);
+  if (std::string(c.radars) == "all") {
+    EXPECT_LT(ekf.rte_pct, dr.rte_pct);
+  }
   EXPECT_LT(ekf.rmse_yaw_deg, dr.rmse_yaw_deg + 0.1);
 }
 

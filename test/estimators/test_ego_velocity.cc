@@ -659,6 +659,7 @@ TEST(EgoVelocity, ZeroBinRemovalIsCorrectedForWhenDeclared) {
   SceneOptions so;
   so.doppler_sigma = 0.03;
   EgoVelocityOptions kept = optionsFor(EgoVelocityMethod::kLeastSquares);
+  kept.zero_bin = "kept";
   EgoVelocityOptions removed = kept;
   removed.zero_bin = "removed";
   EgoVelocityOptions automatic = kept;

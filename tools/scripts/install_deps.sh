@@ -12,6 +12,7 @@ PACKAGES=(
   libnav-msgs-dev libstd-msgs-dev pluginlib-dev libclass-loader-dev librcpputils-dev
   libament-index-cpp-dev
   libroscpp-dev python3-roslaunch python3-rosbag
+  python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs
   python3-matplotlib python3-numpy
 )
 missing=()

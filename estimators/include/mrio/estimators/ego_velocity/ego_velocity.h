@@ -55,10 +55,13 @@ struct EgoVelocityOptions {
   /// Whether the radar's static clutter removal empties the zero-Doppler bin (see
   /// zeroBinSelectionShift): auto assumes so for a quantised radar until one of its scans holds a
   /// zero-Doppler point (a radar without the removal reports them whenever it stands still).
-  /// Default kept (no correction): on 18 simulated runs `removed` took the radar speed bias of the
-  /// slope runs from +0.35-0.47 % to ~0 but left the loops 0.1-0.3 % low, and the mean 2D error
-  /// unchanged (with method errors_in_variables) or worse (least squares); see the session-4 note.
-  std::string zero_bin = "kept";  ///< auto | removed | kept
+  /// Default auto: the correction moves the radar speed by -0.15 to -0.35 % on two independently
+  /// written simulators, and leaves the mean speed error smaller on both (mrio sim, 20 runs: 0.18 ->
+  /// 0.13 % of speed; the other simulator, 6 runs: 0.29 -> 0.10 %). In 2D error it wins on the other
+  /// simulator (Pixhawk loops 0.125 -> 0.097 m) and loses on MRIO's own (0.144 -> 0.162 m), whose
+  /// seeds 1-2 carry an opposite speed bias of their own; see the session-8 note. A radar without
+  /// the removal (zero-Doppler points seen, as on the shared TI recording) is left alone.
+  std::string zero_bin = "auto";  ///< auto | removed | kept
   /// Residual test: a solve whose residual chi-square (per-point noise from Doppler, bin and angle
   /// noise at that speed, scaled by its running median over slots) exceeds 4x this quantile (a normal
   /// z-score, 3.09 = p 0.001) is no measurement (e.g. a turn on the spot that leaves mostly people

@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""MRIO's estimators on a recording from the independent simulator (tools/scripts/independent_sim.py).
+
+Every other end-to-end test uses MRIO's own simulator, whose conventions the estimators were
+developed against. This one generates the other simulator's Pixhawk tunnel loop (seed 1: 105 m,
+400 Hz IMU mounted -90 deg about z, static clutter removal, ghosts and a person during the mid-run
+stop) and runs mrio-ekf, mrio-window and dead-reckoning on it through the command line, zero
+config. Bounds are about twice what was measured (session 8: mrio-ekf 0.052 m 2D / 0.35 % RTE,
+mrio-window 0.089 m / 0.50 %, dead-reckoning 0.151 m): a frame, sign or lever-arm error costs metres
+here, and the stop among ghosts cost dead reckoning 3.2 m before it learnt to hold a stop.
+
+Usage: cross_generator.py MRIO_BINARY. Exit 77 (skipped) where Debian's python3-numpy,
+python3-rosbag or python3-sensor-msgs are missing.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+GENERATOR = os.path.join(HERE, '..', '..', 'tools', 'scripts', 'independent_sim.py')
+PYTHON = '/usr/bin/python3'
+
+# estimator -> (max 2D RMSE [m], max RTE [%])
+BOUNDS = {
+    'mrio-ekf': (0.12, 0.7),
+    'mrio-window': (0.18, 0.9),
+    'dead-reckoning': (0.30, 2.0),
+}
+
+
+def main():
+    if len(sys.argv) != 2:
+        sys.exit('usage: cross_generator.py MRIO_BINARY')
+    mrio = sys.argv[1]
+    probe = subprocess.run([PYTHON, '-c', 'import numpy, rosbag, sensor_msgs.msg, tf2_msgs.msg'],
+                           capture_output=True)
+    if probe.returncode != 0:
+        print('SKIP: %s lacks numpy / rosbag / sensor_msgs / tf2_msgs (Debian python3-* packages)' % PYTHON)
+        return 77
+    failures = []
+    with tempfile.TemporaryDirectory(prefix='mrio_cross_') as tmp:
+        bag = os.path.join(tmp, 'loop1.bag')
+        subprocess.run([PYTHON, GENERATOR, '--scenario', 'loop', '--seed', '1', '-o', bag], check=True)
+        results = {}
+        for est in BOUNDS:
+            out = os.path.join(tmp, est)
+            subprocess.run([mrio, 'run', bag, '-e', est, '-o', out, '-q'], check=True)
+            ev = subprocess.run([mrio, 'eval', '--est', os.path.join(out, 'trajectory.tum'), '--gt',
+                                 os.path.join(tmp, 'loop1.gt.tum'), '--json'],
+                                check=True, capture_output=True, text=True)
+            r = json.loads(ev.stdout)
+            results[est] = r
+            print('%-15s 2D %.3f m  3D %.3f m  RTE %.2f %%' % (est, r['rmse_2d_m'], r['ate_3d_m'], r['rte_pct']))
+            max_2d, max_rte = BOUNDS[est]
+            if not r['rmse_2d_m'] < max_2d:
+                failures.append('%s: 2D RMSE %.3f m, bound %.2f m' % (est, r['rmse_2d_m'], max_2d))
+            if not r['rte_pct'] < max_rte:
+                failures.append('%s: RTE %.2f %%, bound %.1f %%' % (est, r['rte_pct'], max_rte))
+        # An EKF that loses to dead reckoning has a bug.
+        if not results['mrio-ekf']['rmse_2d_m'] < results['dead-reckoning']['rmse_2d_m']:
+            failures.append('mrio-ekf (%.3f m) does not beat dead reckoning (%.3f m)' %
+                            (results['mrio-ekf']['rmse_2d_m'], results['dead-reckoning']['rmse_2d_m']))
+    for f in failures:
+        print('FAIL: ' + f)
+    return 1 if failures else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
