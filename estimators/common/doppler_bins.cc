@@ -44,4 +44,12 @@ double zeroBinSelectionShift(double zero, double bin, double mu, double s) {
   return s * kInvSqrt2Pi * (std::exp(-0.5 * a * a) - std::exp(-0.5 * b * b)) / kept;
 }
 
+bool zeroBinRemoved(const std::string& mode, double bin, const std::vector<RadarPoint>& points,
+                    char* zero_seen) {
+  if (!(bin > 0.0)) return false;
+  if (mode == "auto" && !*zero_seen)
+    for (const RadarPoint& p : points) *zero_seen = *zero_seen || std::abs(p.doppler) < 0.5 * bin;
+  return mode == "removed" || (mode == "auto" && !*zero_seen);
+}
+
 }  // namespace mrio

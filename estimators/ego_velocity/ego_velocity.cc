@@ -167,11 +167,8 @@ EgoVelocityResult EgoVelocitySolver::solve(const std::vector<SlotScan>& slot, Ru
     const std::vector<RadarPoint> points = filterPoints(radar, scan->points, stats, scan->has_intensity);
     const double bin = quantizationOf(scan->radar_id, points);
     if (stats && bin > 0.0) stats->count("ego_velocity/quantized_scans");
-    char& zero_seen = zero_bin_seen_[static_cast<std::size_t>(scan->radar_id)];
-    if (bin > 0.0 && options_.zero_bin == "auto" && !zero_seen)  // only auto looks for one
-      for (const RadarPoint& p : points) zero_seen = zero_seen || std::abs(p.doppler) < 0.5 * bin;
-    const bool zero_removed =
-        bin > 0.0 && (options_.zero_bin == "removed" || (options_.zero_bin == "auto" && !zero_seen));
+    const bool zero_removed = zeroBinRemoved(options_.zero_bin, bin, points,
+                                             &zero_bin_seen_[static_cast<std::size_t>(scan->radar_id)]);
     for (const RadarPoint& p : points) {
       const Eigen::Vector3d d_r = p.p_r / p.p_r.norm();
       const Eigen::Vector3d d_b = R_br * d_r;

@@ -264,7 +264,9 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
       if (pt.bin > 0.0) {
         const double ta = pt.t_az_b.dot(v_radar), te = pt.t_el_b.dot(v_radar);
         const double s = std::sqrt(model.bin_sigma * model.bin_sigma + sa2 * ta * ta + se2 * te * te);
-        doppler = binnedDopplerMean(pt.doppler, pt.bin, -pt.h_b.dot(v_radar), s);
+        const double mu = -pt.h_b.dot(v_radar);
+        doppler = binnedDopplerMean(pt.doppler, pt.bin, mu, s);
+        if (pt.zero_bin_removed) doppler += zeroBinSelectionShift(0.0, pt.bin, mu, s);
       }
       const double c = (doppler + pt.h_b.dot(scan.velocity_offset_b + lever_velocity)) * inv_sigma;
       const double w = loss.weight(c + a.dot(x));

@@ -16,7 +16,8 @@ MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
       imu_frontend_(rig.T_bi),
       window_options_(options),
       window_(options, rig),
-      known_bin_(rig.radars.size(), 0.0) {
+      known_bin_(rig.radars.size(), 0.0),
+      zero_seen_(rig.radars.size(), 0) {
   front_.setRecordSlots(true);
   batch_ = options.batch;
   batch_options_ = options;
@@ -115,7 +116,11 @@ void MrioWindow::collectFrontEnd() {
         const Eigen::Matrix3d R_br = radar.T_br.R();
         double& bin = known_bin_[static_cast<std::size_t>(scan.radar_id)];
         bin = detectDopplerBin(scan.points, bin);
-        for (const RadarPoint& p : filterPoints(radar, scan.points, &filter_stats_, scan.has_intensity)) {
+        const std::vector<RadarPoint> points =
+            filterPoints(radar, scan.points, &filter_stats_, scan.has_intensity);
+        const bool zero_removed = zeroBinRemoved(window_options_.front_end.ego_velocity.zero_bin, bin, points,
+                                                 &zero_seen_[static_cast<std::size_t>(scan.radar_id)]);
+        for (const RadarPoint& p : points) {
           const double range = p.p_r.norm();
           if (!(range > 0.0)) continue;
           const Eigen::Vector3d d = p.p_r / range;  // radar frame, x boresight
@@ -125,6 +130,7 @@ void MrioWindow::collectFrontEnd() {
           pt.t_el_b = R_br * Eigen::Vector3d(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az),
                                              std::cos(el));
           pt.bin = bin;
+          pt.zero_bin_removed = zero_removed;
           ws.points.push_back(pt);
         }
         in.scans.push_back(std::move(ws));

@@ -98,8 +98,9 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
        {"window/slot_time_mismatch", "window/solves_failed", "window/marginalization_failed"})
     EXPECT_EQ(summary.find(bad), std::string::npos) << bad;
   EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
-  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.035 m, 3D ATE 0.18 m, RTE 0.35 %, accel bias
-  // RMS 0.048 m/s^2 after 40 s; mrio-ekf 0.029 m, 0.16 m, 0.34 %, 0.033 m/s^2 (before the window's
+  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.057 m, 3D ATE 0.18 m, RTE 0.35 %, accel bias
+  // RMS 0.048 m/s^2 after 40 s; mrio-ekf 0.055 m, 0.17 m, 0.34 %, 0.033 m/s^2 (with the zero-Doppler
+  // bin kept as reported, before session 8: 0.035 / 0.029 m 2D, the rest within 0.01; before the window's
   // AHRS weighting and bias-rate state, session 7: 0.034 m, 0.28 m, 0.49 %, 0.024 m/s^2). (Before the
   // window's gauge moved into its prior, session 4: 0.036 m, 0.17 m, 0.34 %; on this short loop the carried
   // anchor costs height, on the 18 full-length runs of the session-4 note it gains 10-25 %.) Bounds ~2.5x the
@@ -115,6 +116,7 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
 // error after the first minute is below the front end's on 15 (means over five runs 0.026 vs 0.040
 // m/s^2 on Pixhawk loops, 0.014 vs 0.038 on VN-100 loops); this seed's Pixhawk loop is one of the
 // exceptions (0.041 vs 0.022), so the comparison runs on the VN-100 loop (measured 0.020 vs 0.031).
+// (Figures before the zero-bin correction became the default; the 20-run counts are unchanged.)
 // A window that only echoed the front end gives 1x; one with a broken IMU factor, several x.
 TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
   const test::TempDir tmp("mrio_window_bias_e2e");
@@ -132,7 +134,7 @@ TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
 }
 
 // batch: after the run every slot in one problem, initialised from the fixed-lag smoother. The
-// same loop; measured: 2D 0.034 m, 3D 0.057 m, RTE 0.25 % (fixed lag 0.035 / 0.18 / 0.35). Bounds
+// same loop; measured: 2D 0.055 m, 3D 0.073 m, RTE 0.25 % (fixed lag 0.057 / 0.18 / 0.35). Bounds
 // ~2.5x those: tighter in 3D than the fixed lag's, as the whole run's height is solved at once; and
 // the batch is what trajectory.tum holds (its note and one smoothed state per slot).
 TEST(SimulatedLoop, MrioWindowBatchSmoothsTheWholeRun) {

@@ -235,6 +235,66 @@ TEST(SlotDopplerFactor, SameGradientAsThePerPointRowsAndJacobiansMatch) {
   EXPECT_LT(test::jacobianError(slot, b), kJacobianTol);
 }
 
+// Static clutter removal empties the zero-Doppler bin, so what is reported of slow points reads too
+// fast. The compressed rows take the same selection term as the front end's solve when the point's
+// radar is known to remove the bin. Three radars, 0.5 m/s, 0.03 m/s noise, 0.1249 m/s bins, 10000
+// slots of 3 x 30 points, the bin deleted; the slot's least-squares speed along track from its rows
+// at the true state. Measured: +0.119 % without the term (standard error 0.012 %), +0.056 % with
+// it (the term is capped where a point should hardly have been reported, which these near-
+// perpendicular directions often are). Bounds: the effect is there (4 standard errors), the term
+// takes away at least 40 % of it.
+TEST(SlotDopplerFactor, ZeroBinRemovalIsCorrectedForWhenFlagged) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const double bin = 0.1249, noise = 0.03;
+  const Vec3 v_w(0.5, 0.0, 0.0), p_br[3] = {Vec3(0.3, 0.0, 0.2), Vec3(0.0, 0.25, 0.2), Vec3(-0.3, -0.1, 0.2)};
+  const std::vector<double> pose = poseOf(Mat3::Identity(), Vec3::Zero());
+  const std::vector<double> sb = speedBiasOf(v_w, Vec3::Zero(), Vec3::Zero());
+  SlotDopplerFactor::Model model;
+  model.sigma = 0.1;
+  model.bin_sigma = noise;
+  const RowLoss loss;  // plain least squares: the bias under test is not an outlier effect
+  double sum[2] = {0.0, 0.0}, sum2 = 0.0;
+  const int slots = 10000;
+  for (int k = 0; k < slots; ++k) {
+    std::vector<std::vector<DopplerScanFactor::Point>> pts(3);
+    for (std::size_t r = 0; r < 3; ++r) {
+      while (pts[r].size() < 30) {
+        const Vec3 h = Vec3(g(rng), g(rng), 0.3 * g(rng)).normalized();
+        const double q = bin * std::round((-h.dot(v_w) + noise * g(rng)) / bin);
+        if (std::abs(q) < 0.5 * bin) continue;  // the removed bin
+        DopplerScanFactor::Point pt{h, q};
+        pt.bin = bin;
+        pts[r].push_back(pt);
+      }
+    }
+    for (int flagged = 0; flagged < 2; ++flagged) {
+      for (auto& scan : pts)
+        for (auto& pt : scan) pt.zero_bin_removed = flagged == 1;
+      std::vector<SlotDopplerFactor::Scan> scans;
+      for (std::size_t r = 0; r < 3; ++r) scans.push_back({&pts[r], p_br[r], Vec3::Zero(), Vec3::Zero()});
+      const SlotDopplerFactor f(scans, pose.data(), sb.data(), model, loss);
+      Eigen::Matrix<double, 6, 1> res;
+      Eigen::Matrix<double, 6, 9, Eigen::RowMajor> J;
+      Eigen::Matrix<double, 6, 7, Eigen::RowMajor> Jp;
+      const double* params[] = {pose.data(), sb.data()};
+      double* jac[] = {Jp.data(), J.data()};
+      ASSERT_TRUE(f.Evaluate(params, res.data(), jac));
+      const Eigen::Matrix<double, 9, 1> step = -J.completeOrthogonalDecomposition().solve(res);
+      const double e = (v_w + step.head<3>()).x() / v_w.x() - 1.0;  // along track: a norm adds noise^2
+      sum[flagged] += e;
+      if (flagged == 0) sum2 += e * e;
+    }
+  }
+  const double plain = sum[0] / slots, corrected = sum[1] / slots;
+  const double standard_error = std::sqrt((sum2 / slots - plain * plain) / slots);
+  std::cout << "slot speed bias with the zero bin removed: " << 100.0 * plain << " % plain, "
+            << 100.0 * corrected << " % with the selection term (standard error " << 100.0 * standard_error
+            << " %)\n";
+  EXPECT_GT(plain, 4.0 * standard_error);
+  EXPECT_LT(std::abs(corrected), 0.6 * plain);
+}
+
 TEST(UnaryFactors, JacobiansMatch) {
   std::mt19937 rng(8);
   for (int trial = 0; trial < 5; ++trial) {

@@ -2,6 +2,7 @@
 // Doppler quantisation: TI radars report Doppler in FFT bins (~0.12 m/s). Rounding to bins that
 // are wide against the noise biases least squares by up to ~1 % of speed; solvers that know the bin
 // treat each value as an interval instead.
+#include <string>
 #include <vector>
 
 #include "mrio/core/types.h"
@@ -22,5 +23,11 @@ double binnedDopplerMean(double y, double bin, double mu, double s);
 /// likelihood of a value given that it was reported is P(bin) / (1 - P(zero bin)); in an EM solve
 /// on conditional means, the second factor adds this term to the point's expected Doppler.
 double zeroBinSelectionShift(double zero, double bin, double mu, double s);
+
+/// Whether a quantised scan (bin > 0) of a radar comes from static clutter removal that empties the
+/// zero bin, under `mode` (ego_velocity.zero_bin): removed, kept, or auto = until one of the radar's
+/// scans holds a zero-Doppler point (`zero_seen`, per radar, updated here).
+bool zeroBinRemoved(const std::string& mode, double bin, const std::vector<RadarPoint>& points,
+                    char* zero_seen);
 
 }  // namespace mrio

@@ -60,7 +60,8 @@ class DopplerScanFactor : public ceres::CostFunction {
     double doppler;                                    ///< [m/s] positive away
     Eigen::Vector3d t_az_b = Eigen::Vector3d::Zero();  ///< body-frame unit tangents of the radar's
     Eigen::Vector3d t_el_b = Eigen::Vector3d::Zero();  ///< azimuth and elevation at the point
-    double bin = 0.0;  ///< [m/s] Doppler quantisation of its scan (0: not quantised)
+    double bin = 0.0;               ///< [m/s] Doppler quantisation of its scan (0: not quantised)
+    bool zero_bin_removed = false;  ///< the radar's clutter removal empties the zero bin
   };
   DopplerScanFactor(std::vector<Point> points, const Eigen::Vector3d& p_br, const Eigen::Vector3d& omega_m_b,
                     const Eigen::Vector3d& velocity_offset_b, double sigma, const RowLoss& loss);

@@ -55,6 +55,7 @@ class MrioWindow : public EstimatorBase {
   std::optional<double> batch_solve_s_;
   void solveBatch();
   std::vector<double> known_bin_;  ///< Doppler bin seen per radar (0: none yet)
+  std::vector<char> zero_seen_;    ///< a zero-Doppler point seen per radar (zero_bin: auto)
   RunStats filter_stats_;          ///< point rejects, already counted by the front end
   mutable RunStats merged_stats_;
 };
