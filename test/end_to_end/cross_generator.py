@@ -6,8 +6,8 @@ developed against. This one generates the other simulator's Pixhawk tunnel loop 
 400 Hz IMU mounted -90 deg about z, static clutter removal, ghosts and a person during the mid-run
 stop) and runs mrio-ekf, mrio-window and dead-reckoning on it through the command line, zero
 config. Bounds are about twice what was measured (session 8: mrio-ekf 0.052 m 2D / 0.35 % RTE,
-mrio-window 0.089 m / 0.50 %, dead-reckoning 0.151 m): a frame, sign or lever-arm error costs metres
-here, and the stop among ghosts cost dead reckoning 3.2 m before it learnt to hold a stop.
+mrio-window 0.076 m / 0.43 %, dead-reckoning 0.151 m / 1.15 %): a frame, sign or lever-arm error
+costs metres here, and the stop among ghosts cost dead reckoning 3.2 m before it learnt to hold one.
 
 Usage: cross_generator.py MRIO_BINARY. Exit 77 (skipped) where Debian's python3-numpy,
 python3-rosbag or python3-sensor-msgs are missing.

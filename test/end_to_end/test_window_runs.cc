@@ -113,10 +113,9 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
 }
 
 // Where the window earns its keep: the accelerometer bias. On 20 full-length simulated runs its
-// error after the first minute is below the front end's on 15 (means over five runs 0.026 vs 0.040
-// m/s^2 on Pixhawk loops, 0.014 vs 0.038 on VN-100 loops); this seed's Pixhawk loop is one of the
-// exceptions (0.041 vs 0.022), so the comparison runs on the VN-100 loop (measured 0.020 vs 0.031).
-// (Figures before the zero-bin correction became the default; the 20-run counts are unchanged.)
+// error after the first minute is below the front end's on 15 (means over five runs 0.028 vs 0.045
+// m/s^2 on Pixhawk loops, 0.015 vs 0.041 on VN-100 loops); this seed's short Pixhawk loop is one of
+// the exceptions (0.048 vs 0.033), so the comparison runs on the VN-100 loop (measured 0.020 vs 0.031).
 // A window that only echoed the front end gives 1x; one with a broken IMU factor, several x.
 TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
   const test::TempDir tmp("mrio_window_bias_e2e");

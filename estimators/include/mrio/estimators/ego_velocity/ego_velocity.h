@@ -55,9 +55,9 @@ struct EgoVelocityOptions {
   /// Whether the radar's static clutter removal empties the zero-Doppler bin (see
   /// zeroBinSelectionShift): auto assumes so for a quantised radar until one of its scans holds a
   /// zero-Doppler point (a radar without the removal reports them whenever it stands still).
-  /// Default auto: the correction moves the radar speed by -0.15 to -0.35 % on two independently
-  /// written simulators, and leaves the mean speed error smaller on both (mrio sim, 20 runs: 0.18 ->
-  /// 0.13 % of speed; the other simulator, 6 runs: 0.29 -> 0.10 %). In 2D error it wins on the other
+  /// Default auto: on two independently written simulators the correction shortens mrio-ekf's path
+  /// by 0.2-0.4 % and leaves it closer to the true length on both (mean |error|: mrio sim, 20 runs,
+  /// 0.37 -> 0.15 %; the other simulator, 6 runs, 0.58 -> 0.36 %). In 2D error it wins on the other
   /// simulator (Pixhawk loops 0.125 -> 0.097 m) and loses on MRIO's own (0.144 -> 0.162 m), whose
   /// seeds 1-2 carry an opposite speed bias of their own; see the session-8 note. A radar without
   /// the removal (zero-Doppler points seen, as on the shared TI recording) is left alone.
