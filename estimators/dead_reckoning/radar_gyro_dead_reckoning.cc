@@ -117,8 +117,7 @@ void RadarGyroDeadReckoning::processSlot() {
                       options_.ego_velocity.zero_doppler_abs);
   const bool silent_stop = silent && v_b_.norm() < kSilentStopSigmas * *silent;
   if (silent_stop) stats_.count("radar/silent_stops");
-  const bool certain =
-      ego.ok() && ego.cov.diagonal().maxCoeff() < options_.radar_max_sigma * options_.radar_max_sigma;
+  const bool certain = ego.ok() && ego.sigmasBelow(options_.radar_max_sigma);
   if (ego.ok() && !certain) stats_.count("radar/uncertain_velocity");
   using Verdict = StandstillDetector::RadarVerdict;
   // Plausibility instead of a filter: no vehicle changes speed faster than max_accel (a standing

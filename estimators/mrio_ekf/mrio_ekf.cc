@@ -457,7 +457,7 @@ double MrioEkf::standstillGyroSigma() const {
 }
 
 bool MrioEkf::certainEnoughToMove(const EgoVelocityResult& radar) const {
-  return radar.cov.diagonal().maxCoeff() < options_.radar_moving_max_sigma * options_.radar_moving_max_sigma;
+  return radar.sigmasBelow(options_.radar_moving_max_sigma);
 }
 
 std::string MrioEkf::checkAhrsAgainstGravity(Timestamp t) {

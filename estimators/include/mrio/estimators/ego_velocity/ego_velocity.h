@@ -106,6 +106,9 @@ struct EgoVelocityResult {
   double condition = 0.0;
   std::vector<Eigen::Vector3f> inliers_b;  ///< inlier positions in the body frame (for the map)
   bool ok() const { return status == Status::kOk || status == Status::kStatic; }
+  /// Every axis' sigma below max_sigma: certain enough to say "moving" (ghosts and people around a
+  /// robot at rest give solves with sigmas of tenths of a metre per second).
+  bool sigmasBelow(double max_sigma) const { return cov.diagonal().maxCoeff() < max_sigma * max_sigma; }
 };
 const char* toString(EgoVelocityResult::Status status);
 
