@@ -46,8 +46,14 @@ void StandstillDetector::addImu(Timestamp t, const Eigen::Vector3d& a, const Eig
 }
 
 void StandstillDetector::addRadar(Timestamp t, RadarVerdict verdict) {
-  last_verdict_ = verdict;
-  last_verdict_t_ = t;
+  // A slot the radar could not judge (a dropped or empty frame, a rejected solve) says nothing: it
+  // must not erase a recent "moving", or one lost frame of a single radar makes a cruising robot
+  // with a quiet IMU "static" (measured: mrio-ekf with the front radar of the second simulator's
+  // loop stopped at 0.5 m/s and ended 9 m off). "Moving" still expires after radar_memory_s.
+  if (verdict != RadarVerdict::kNone || last_verdict_ != RadarVerdict::kMoving) {
+    last_verdict_ = verdict;
+    last_verdict_t_ = t;
+  }
   refresh(t);
 }
 

@@ -141,9 +141,10 @@ void RadarGyroDeadReckoning::processSlot() {
     last_velocity_t_ = t_slot;
     candidate_.reset();
   }
-  const bool moving = certain && plausible && ego.status == EgoVelocityResult::Status::kOk &&
-                      ego.v_b.norm() > options_.standstill.moving_speed;
-  const bool static_verdict = ego.status == EgoVelocityResult::Status::kStatic || silent_stop;
+  const bool trusted = certain && plausible && ego.status == EgoVelocityResult::Status::kOk;
+  const bool moving = trusted && ego.v_b.norm() > options_.standstill.moving_speed;
+  const bool static_verdict =
+      ego.status == EgoVelocityResult::Status::kStatic || silent_stop || (trusted && !moving);
   standstill_.addRadar(t_slot, static_verdict ? Verdict::kStatic
                                : moving       ? Verdict::kMoving
                                               : Verdict::kNone);

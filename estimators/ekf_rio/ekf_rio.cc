@@ -107,6 +107,13 @@ EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
       options.outlier_percentil_radar > 0.001 ? chi2Quantile3(1.0 - options.outlier_percentil_radar) : 0.0;
 }
 
+StandstillDetector::RadarVerdict EkfRio::radarVerdict(const RioRadarVelocity& est) const {
+  using Verdict = StandstillDetector::RadarVerdict;
+  if (est.status == RioRadarVelocity::Status::kZeroVelocity) return Verdict::kStatic;
+  if (est.status != RioRadarVelocity::Status::kOk) return Verdict::kNone;
+  return est.v_r.norm() > options_.standstill.moving_speed ? Verdict::kMoving : Verdict::kStatic;
+}
+
 // ---- initialisation ------------------------------------------------------------------------------
 
 void EkfRio::tryInitialize(const BodyImu& imu) {
@@ -366,12 +373,7 @@ void EkfRio::addRadarScan(const RadarScan& scan) {
       ScopedTimer timer(stats_, "ego_velocity");
       est = frontends_[static_cast<std::size_t>(scan.radar_id)].estimate(scan, &stats_);
     }
-    using Verdict = StandstillDetector::RadarVerdict;
-    Verdict verdict = Verdict::kNone;
-    if (est.status == RioRadarVelocity::Status::kZeroVelocity) verdict = Verdict::kStatic;
-    if (est.status == RioRadarVelocity::Status::kOk && est.v_r.norm() > options_.standstill.moving_speed)
-      verdict = Verdict::kMoving;
-    standstill_.addRadar(scan.t, verdict);
+    standstill_.addRadar(scan.t, radarVerdict(est));
     stats_.count("radar/before_init");
     return;
   }
@@ -430,12 +432,7 @@ void EkfRio::processScan(PendingScan& s) {
     est = frontends_[static_cast<std::size_t>(id)].estimate(s.scan, &stats_);
   }
   stats_.count(std::string("ego_velocity/") + toString(est.status));
-  using Verdict = StandstillDetector::RadarVerdict;
-  standstill_.addRadar(s.scan.t, est.status == RioRadarVelocity::Status::kZeroVelocity ? Verdict::kStatic
-                                 : est.status == RioRadarVelocity::Status::kOk &&
-                                         est.v_r.norm() > options_.standstill.moving_speed
-                                     ? Verdict::kMoving
-                                     : Verdict::kNone);
+  standstill_.addRadar(s.scan.t, radarVerdict(est));
   const RadarState& radar = radars_[static_cast<std::size_t>(id)];
   RioRadarInputs in;
   in.gyro_mean_b = s.gyro_count > 0 ? Eigen::Vector3d(s.gyro_sum / s.gyro_count)

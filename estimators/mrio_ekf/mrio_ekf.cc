@@ -281,8 +281,8 @@ void MrioEkf::processSlot() {
   using Verdict = StandstillDetector::RadarVerdict;
   Verdict verdict = Verdict::kNone;
   if (ego.status == EgoVelocityResult::Status::kStatic) verdict = Verdict::kStatic;
-  if (ego.status == EgoVelocityResult::Status::kOk && ego.v_b.norm() > options_.standstill.moving_speed)
-    verdict = Verdict::kMoving;
+  if (ego.status == EgoVelocityResult::Status::kOk)
+    verdict = ego.v_b.norm() > options_.standstill.moving_speed ? Verdict::kMoving : Verdict::kStatic;
   // A radar that says "moving" against the filter (e.g. only pedestrians in view of a standing
   // robot, static clutter removal having deleted the walls) has no vote on standstill.
   if (verdict == Verdict::kMoving && initialized() && options_.stage1.velocity_gate_chi2 > 0.0 &&
@@ -314,6 +314,8 @@ void MrioEkf::processSlot() {
   if (standstill_.isStatic(t_filter_) && !slot_turning) {
     standstill.velocity = stage1_.updateGatedZeroVelocity();
     if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
+  } else {
+    stage1_.endStandstillAttempts();
   }
   if (standstill.velocity) {
     const double rate_sigma = standstillGyroSigma();

@@ -141,6 +141,9 @@ struct SimOptions {
   /// random Doppler (+-2 m/s)
   double ghosts_from = -1e9, ghosts_until = -1.0;
   bool publish_empty_scans = true;  ///< false: a scan with no point is not published at all
+  /// every Nth frame of each radar keeps only its first 2 points, too few to solve (0: none)
+  int sparse_every = 0;
+  double landmarks_x_max = 12.0;  ///< [m] the scatterers' extent ahead along +x
   /// Every IMU sample reports this orientation q_wi (a driver's constant; unset: none reported)
   std::optional<Eigen::Quaterniond> reported_q_wi;
   std::uint32_t seed = 5;
@@ -169,7 +172,7 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
   std::normal_distribution<double> n01(0.0, 1.0);
   auto noise3 = [&](double s) { return Vec3(s * n01(rng), s * n01(rng), s * n01(rng)); };
   // Static scatterers around the circle (walls, pillars): centre (0, 5), out to ~12 m.
-  std::uniform_real_distribution<double> ux(-12.0, 12.0), uy(-7.0, 17.0), uz(-0.3, 2.0);
+  std::uniform_real_distribution<double> ux(-12.0, so.landmarks_x_max), uy(-7.0, 17.0), uz(-0.3, 2.0);
   std::vector<Vec3> landmarks;
   for (int i = 0; i < 800; ++i) landmarks.emplace_back(ux(rng), uy(rng), uz(rng));
 
@@ -228,6 +231,8 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         p.intensity = 20.0;
         e.scan.points.push_back(p);
       }
+      if (so.sparse_every > 0 && k % so.sparse_every == so.sparse_every - 1 && e.scan.points.size() > 2)
+        e.scan.points.resize(2);
       if (e.scan.points.empty() && !so.publish_empty_scans) continue;
       events.push_back(e);
     }
@@ -609,6 +614,33 @@ TEST(MrioEkf, SilentRadarsWhileDrivingAreNotAStop) {
   EXPECT_GT(r.stats.counter("radar/silent_slot_gated"), 15);
   EXPECT_EQ(r.stats.counter("radar/silent_slot_updates"), 0);
   EXPECT_LT(r.final_error_2d, 0.1);
+}
+
+// One radar (the front one) while cruising straight at 0.5 m/s, where the IMU is as quiet as at
+// rest, with every 15th frame too sparse to solve (as the second simulator's front radar has):
+// such a slot must not make the robot "static". Before the fix the detector forgot the "moving"
+// at every such slot, the filter's gate refused the zero velocity, but the refusals were counted
+// across the drive, so the sixth one was forced: the filter stopped at 0.5 m/s and ended 9 m off.
+TEST(MrioEkf, ASparseFrameOfASingleRadarIsNotAStop) {
+  StopAndGoRun run;
+  run.t_stop = 1e3;  // no stop: cruise from 4 s to the end
+  run.end = 40.0;
+  SimOptions so;
+  so.sparse_every = 15;
+  so.landmarks_x_max = 30.0;
+  Rig rig;
+  rig.T_bi = so.T_bi;
+  rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
+  for (const std::string mode : {"2d", "3d"}) {
+    const RunResult r = runEstimator(mode, run, so, rig, 3.0);
+    ASSERT_FALSE(r.outputs.empty());
+    std::cout << mode << ": one radar, a sparse frame every 1.5 s: final 2D error " << r.final_error_2d
+              << " m (of 18.5 m), " << r.stats.counter("standstill/zero_velocity_gated")
+              << " standstills gated\n";
+    EXPECT_LT(r.final_error_2d, 0.2) << mode;
+    // No false standstill is even attempted while cruising.
+    EXPECT_EQ(r.stats.counter("standstill/zero_velocity_gated"), 0) << mode;
+  }
 }
 
 // The yardstick must not be broken by one frame: after a 1 s blind spell a single slot whose points

@@ -302,6 +302,28 @@ TEST(Stage1, StandstillGateKeepsSlowTurnsAndCreepOutOfTheBias) {
   EXPECT_LT(rolling.v_b().x(), 0.095);
 }
 
+// "In a row" means consecutive slots: gated standstill attempts scattered over a drive (one false
+// standstill per dropped radar frame) with slots between them that made no attempt must never add up
+// to a forced zero velocity. Counted across the gaps, the sixth one stopped a cruising robot.
+TEST(Stage1, ScatteredGatedStandstillsAreNotARun) {
+  Stage1Options o;
+  BiasAwareEkf rolling(o);
+  const Vec3 b_g(1e-3, -2e-3, 5e-4);
+  rolling.initialize(Eigen::Quaterniond::Identity(), Vec3(0.5, 0.0, 0.0), b_g, 1e-4);
+  for (int i = 0; i < 10; ++i)
+    rolling.updateBodyVelocity(Vec3(0.5, 0.0, 0.0), Eigen::Matrix3d::Identity() * 1e-4, rolling.v_b());
+  for (int i = 0; i < 4 * o.zero_velocity_max_gated_in_row; ++i) {
+    EXPECT_FALSE(rolling.updateGatedZeroVelocity()) << "attempt " << i;
+    rolling.endStandstillAttempts();  // the next slots were not standstills
+  }
+  EXPECT_NEAR(rolling.v_b().x(), 0.5, 1e-9);
+  // Consecutive, they still are a run: the limit holds.
+  bool taken = false;
+  for (int i = 0; i <= o.zero_velocity_max_gated_in_row && !taken; ++i)
+    taken = rolling.updateGatedZeroVelocity();
+  EXPECT_TRUE(taken);
+}
+
 // The measurement model v_b = R_wb^T v_w in a rotated attitude: a body-velocity update on a filter
 // facing 90 deg left moves the *world* velocity along world +y.
 TEST(Stage1, BodyVelocityUpdateUsesTheAttitude) {

@@ -94,6 +94,30 @@ TEST(Standstill, RadarMovingIsNotStaticEvenWithAQuietImu) {
   EXPECT_TRUE(d.isStatic(fromSeconds(2.395)));
 }
 
+// A slot the radar could not judge (kNone: a frame with too few points, a rejected solve) between
+// "moving" verdicts says nothing about motion: a cruising robot with a quiet IMU stays moving. Had
+// kNone replaced the verdict, one sparse frame of a single radar made it "static" (zero velocity at
+// 0.5 m/s). The last "moving" still expires radar_memory_s after it was said.
+TEST(Standstill, AnUnjudgedSlotDoesNotEraseARecentMoving) {
+  StandstillDetector d{StandstillOptions{}};
+  feed(d, 0.0, 2.0, quietImu(0.02, 0.002, 11), [](double t) {
+    return std::lround(t * 10.0) % 5 == 4 ? Verdict::kNone : Verdict::kMoving;  // every 5th unjudged
+  });
+  EXPECT_TRUE(d.imuQuiet());
+  EXPECT_FALSE(d.isStatic(fromSeconds(1.995)));
+  EXPECT_EQ(d.staticDuration(fromSeconds(1.995)), 0.0) << "static at some unjudged slot";
+  // Then unjudged only: moving holds 0.35 s past the last "moving" (1.8 s), then the IMU decides.
+  feed(d, 2.0, 2.1, quietImu(0.02, 0.002, 12), [](double) { return Verdict::kNone; });
+  EXPECT_FALSE(d.isStatic(fromSeconds(2.095)));
+  feed(d, 2.1, 2.3, quietImu(0.02, 0.002, 13), [](double) { return Verdict::kNone; });
+  EXPECT_TRUE(d.isStatic(fromSeconds(2.295)));
+  // A static verdict is not kept alive the same way: it is no objection to begin with.
+  StandstillDetector s{StandstillOptions{}};
+  feed(s, 0.0, 1.0, quietImu(0.02, 0.002, 14), [](double) { return Verdict::kStatic; });
+  feed(s, 1.0, 1.5, quietImu(0.5, 0.05, 15), [](double) { return Verdict::kNone; });
+  EXPECT_FALSE(s.isStatic(fromSeconds(1.495)));
+}
+
 // Vibration: a running engine or a rough floor. Sinusoids of amplitude A have std A / sqrt(2); at
 // 1.4x the thresholds (accel 0.15 m/s^2, gyro 0.02 rad/s) the IMU is not quiet, at 0.7x it is, so the
 // thresholds are pinned to within a factor 2 and on the right axis (the per-axis max).

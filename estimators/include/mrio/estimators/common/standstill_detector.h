@@ -28,10 +28,14 @@ void visitOptions(OptionsVisitor& v, StandstillOptions& o);
 
 class StandstillDetector {
  public:
+  /// What a radar slot says: kMoving (a trusted solve faster than moving_speed), kStatic (a trusted
+  /// solve at rest or creeping: every point in the zero bin, or slower than moving_speed), kNone
+  /// (nothing to judge by: too few points, an untrusted or rejected solve).
   enum class RadarVerdict { kNone, kStatic, kMoving };
   explicit StandstillDetector(const StandstillOptions& options) : options_(options) {}
 
   void addImu(Timestamp t, const Eigen::Vector3d& accel_b, const Eigen::Vector3d& gyro_b);
+  /// kNone keeps a recent kMoving alive until radar_memory_s after it.
   void addRadar(Timestamp t, RadarVerdict verdict);
   /// The current gyro bias estimate (calibrated = from a standstill or a filter).
   void setGyroBias(const Eigen::Vector3d& b_g, bool calibrated) {

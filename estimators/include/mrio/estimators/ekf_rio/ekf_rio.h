@@ -142,6 +142,8 @@ class EkfRio : public EstimatorBase {
   void propagate(const BodyImu& imu, Timestamp t_to);
   void propagateCovariance(const Eigen::Vector3d& f, const Eigen::Vector3d& w, double dt, double dt_sample);
   bool isStaticImu(const Eigen::Vector3d& f, const Eigen::Vector3d& w) const;
+  /// One radar scan's vote for the standstill detector.
+  StandstillDetector::RadarVerdict radarVerdict(const RioRadarVelocity& est) const;
   void takeClone(PendingScan& s, const Eigen::Vector3d& f, const Eigen::Vector3d& w);
   void processScan(PendingScan& s);
   void removeClone(int index);

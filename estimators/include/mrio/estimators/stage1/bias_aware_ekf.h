@@ -90,6 +90,12 @@ class BiasAwareEkf {
   /// The two halves of updateStandstill, each gated; true when taken.
   bool updateGatedZeroVelocity();
   bool updateGatedZeroRate(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0);
+  /// A slot without a standstill attempt: the gates' "in a row" counts start again, so gated
+  /// attempts scattered over a drive never add up to a forced zero velocity.
+  void endStandstillAttempts() {
+    zero_velocity_gated_in_row_ = 0;
+    zero_rate_gated_in_row_ = 0;
+  }
   double zeroVelocityNis() const;
   double zeroVelocityNis(double sigma) const;
   double zeroRateNis(const Vec3& mean_gyro_b, int n_samples, double sample_sigma = -1.0) const;
