@@ -1,5 +1,7 @@
 #include "mrio/estimators/stage1/bias_aware_ekf.h"
 
+#include <limits>
+
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 
@@ -21,6 +23,7 @@ void visitOptions(OptionsVisitor& v, Stage1Options& o) {
   v.field("max_gated_in_row", o.max_gated_in_row);
   v.field("standstill_gate_chi2", o.standstill_gate_chi2);
   v.field("zero_velocity_max_gated_in_row", o.zero_velocity_max_gated_in_row);
+  v.field("zero_velocity_max_forced_speed", o.zero_velocity_max_forced_speed);
   v.field("zero_rate_max_gated_in_row", o.zero_rate_max_gated_in_row);
 }
 
@@ -32,6 +35,7 @@ std::string Stage1Options::validate() const {
     if (!(x > 0.0)) return "stage1: every noise and sigma must be > 0";
   if (max_gated_in_row < 0 || zero_velocity_max_gated_in_row < 0 || zero_rate_max_gated_in_row < 0)
     return "stage1: max_gated_in_row counts must be >= 0";
+  if (!(zero_velocity_max_forced_speed >= 0.0)) return "stage1.zero_velocity_max_forced_speed must be >= 0";
   return "";
 }
 
@@ -189,14 +193,19 @@ double BiasAwareEkf::zeroRateNis(const Vec3& mean_gyro_b, int n_samples, double 
 
 bool BiasAwareEkf::passStandstillGate(double chi2, int* gated_in_row, int max_in_row) const {
   const double gate = options_.standstill_gate_chi2;
-  if (gate > 0.0 && chi2 > gate && ++*gated_in_row <= max_in_row) return false;
+  if (gate > 0.0 && chi2 > gate && *gated_in_row < max_in_row) {
+    ++*gated_in_row;
+    return false;
+  }
   *gated_in_row = 0;
   return true;
 }
 
 bool BiasAwareEkf::updateGatedZeroVelocity() {
-  if (!initialized_ || !passStandstillGate(zeroVelocityNis(), &zero_velocity_gated_in_row_,
-                                           options_.zero_velocity_max_gated_in_row))
+  const int max_in_row = v_w_.norm() < options_.zero_velocity_max_forced_speed
+                             ? options_.zero_velocity_max_gated_in_row
+                             : std::numeric_limits<int>::max();
+  if (!initialized_ || !passStandstillGate(zeroVelocityNis(), &zero_velocity_gated_in_row_, max_in_row))
     return false;
   updateZeroVelocity();
   return true;

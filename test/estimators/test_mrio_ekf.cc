@@ -643,6 +643,38 @@ TEST(MrioEkf, ASparseFrameOfASingleRadarIsNotAStop) {
   }
 }
 
+// The same lone radar blind for 1.5 s while cruising (a side radar along a featureless wall): the
+// detector says "static" once the last "moving" has expired, Stage I's gate refuses the zero
+// velocity, and at 0.5 m/s a run of refusals is not forced (zero_velocity_max_forced_speed): a stop
+// would have shown in the IMU. The filter coasts on the IMU. Forced, it stopped: 9.8 m off at the
+// end (measured with zero_velocity_max_forced_speed = 10).
+TEST(MrioEkf, ABlindSpellOfASingleRadarWhileCruisingIsNotAStop) {
+  StopAndGoRun run;
+  run.t_stop = 1e3;
+  run.end = 40.0;
+  SimOptions so;
+  so.blind_from = 20.0;
+  so.blind_to = 21.5;
+  so.landmarks_x_max = 30.0;
+  Rig rig;
+  rig.T_bi = so.T_bi;
+  rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
+  MrioEkfOptions forcing = defaultMrioEkfOptions();
+  forcing.stage1.zero_velocity_max_forced_speed = 10.0;
+  for (const std::string mode : {"2d", "3d"}) {
+    const RunResult r = runEstimator(mode, run, so, rig, 3.0);
+    const RunResult f = runEstimator(mode, run, so, rig, 3.0, forcing);
+    ASSERT_FALSE(r.outputs.empty());
+    std::cout << mode << ": one radar blind 1.5 s at 0.5 m/s: final 2D error " << r.final_error_2d << " m, "
+              << r.stats.counter("standstill/zero_velocity_gated")
+              << " standstills gated; forced: " << f.final_error_2d << " m\n";
+    EXPECT_LT(r.final_error_2d, 0.2) << mode;
+    EXPECT_GT(r.stats.counter("standstill/zero_velocity_gated"), 5)
+        << mode << ": the blind spell never looked static";
+    EXPECT_GT(f.final_error_2d, 5.0 * r.final_error_2d) << mode << ": forcing should have stopped the filter";
+  }
+}
+
 // The yardstick must not be broken by one frame: after a 1 s blind spell a single slot whose points
 // all read a ghost velocity (2.1 m/s off) is not taken until the next slot confirms it. Taken and
 // held until the speed limit lets the truth back in (0.4 s), it added 0.37 m here.

@@ -304,7 +304,8 @@ TEST(Stage1, StandstillGateKeepsSlowTurnsAndCreepOutOfTheBias) {
 
 // "In a row" means consecutive slots: gated standstill attempts scattered over a drive (one false
 // standstill per dropped radar frame) with slots between them that made no attempt must never add up
-// to a forced zero velocity. Counted across the gaps, the sixth one stopped a cruising robot.
+// to a forced zero velocity. Counted across the gaps, the sixth one stopped a cruising robot. Nor is
+// a consecutive run forced while the filter is clearly moving.
 TEST(Stage1, ScatteredGatedStandstillsAreNotARun) {
   Stage1Options o;
   BiasAwareEkf rolling(o);
@@ -317,10 +318,23 @@ TEST(Stage1, ScatteredGatedStandstillsAreNotARun) {
     rolling.endStandstillAttempts();  // the next slots were not standstills
   }
   EXPECT_NEAR(rolling.v_b().x(), 0.5, 1e-9);
-  // Consecutive, they still are a run: the limit holds.
+  // Consecutive at 0.5 m/s, above zero_velocity_max_forced_speed, they are not forced either: a stop
+  // would have shown in the IMU, so it is the radars that are blind (a lone side radar along a
+  // featureless wall). Measured before: that radar's 0.7 s blind spell stopped the filter, 0.90 m.
+  for (int i = 0; i < 4 * o.zero_velocity_max_gated_in_row; ++i)
+    EXPECT_FALSE(rolling.updateGatedZeroVelocity()) << "consecutive attempt " << i;
+  EXPECT_NEAR(rolling.v_b().x(), 0.5, 1e-9);
+  // With that speed raised, the run is forced after the limit (as below it by default:
+  // StandstillGateKeepsSlowTurnsAndCreepOutOfTheBias).
+  Stage1Options forcing = o;
+  forcing.zero_velocity_max_forced_speed = 1.0;
+  BiasAwareEkf fast(forcing);
+  fast.initialize(Eigen::Quaterniond::Identity(), Vec3(0.5, 0.0, 0.0), b_g, 1e-4);
+  for (int i = 0; i < 10; ++i)
+    fast.updateBodyVelocity(Vec3(0.5, 0.0, 0.0), Eigen::Matrix3d::Identity() * 1e-4, fast.v_b());
   bool taken = false;
-  for (int i = 0; i <= o.zero_velocity_max_gated_in_row && !taken; ++i)
-    taken = rolling.updateGatedZeroVelocity();
+  for (int i = 0; i <= forcing.zero_velocity_max_gated_in_row && !taken; ++i)
+    taken = fast.updateGatedZeroVelocity();
   EXPECT_TRUE(taken);
 }
 

@@ -43,7 +43,12 @@ struct Stage1Options {
   /// and gyro bias through their correlations.
   double standstill_gate_chi2 = 16.27;
   int zero_velocity_max_gated_in_row = 5;  ///< ~0.5 s of slots: then the filter, not the robot, is off
-  int zero_rate_max_gated_in_row = 20;     ///< longer: a slow turn must never reach the bias
+  /// [m/s] ...but only while the filter is slower than this. Faster, a stop would have shown in the
+  /// IMU as a deceleration the filter has integrated: the radars are blind (one radar facing a
+  /// featureless stretch), not the robot still, and the filter coasts on the IMU until they see
+  /// again. Forced at 0.5 m/s, a single side radar's 0.7 s blind spell stopped the filter for good.
+  double zero_velocity_max_forced_speed = 0.2;
+  int zero_rate_max_gated_in_row = 20;  ///< longer: a slow turn must never reach the bias
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, Stage1Options& o);
