@@ -621,16 +621,24 @@ TEST(MrioEkf, SilentRadarsWhileDrivingAreNotAStop) {
 // such a slot must not make the robot "static". Before the fix the detector forgot the "moving"
 // at every such slot, the filter's gate refused the zero velocity, but the refusals were counted
 // across the drive, so the sixth one was forced: the filter stopped at 0.5 m/s and ended 9 m off.
-TEST(MrioEkf, ASparseFrameOfASingleRadarIsNotAStop) {
+// The front radar alone, cruising straight at 0.5 m/s from 4 s to 40 s, scatterers all the way.
+struct LoneRadarCruise {
   StopAndGoRun run;
-  run.t_stop = 1e3;  // no stop: cruise from 4 s to the end
-  run.end = 40.0;
   SimOptions so;
-  so.sparse_every = 15;
-  so.landmarks_x_max = 30.0;
   Rig rig;
-  rig.T_bi = so.T_bi;
-  rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
+  LoneRadarCruise() {
+    run.t_stop = 1e3;  // no stop
+    run.end = 40.0;
+    so.landmarks_x_max = 30.0;
+    rig.T_bi = so.T_bi;
+    rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
+  }
+};
+
+TEST(MrioEkf, ASparseFrameOfASingleRadarIsNotAStop) {
+  LoneRadarCruise c;
+  c.so.sparse_every = 15;
+  const auto& [run, so, rig] = c;
   for (const std::string mode : {"2d", "3d"}) {
     const RunResult r = runEstimator(mode, run, so, rig, 3.0);
     ASSERT_FALSE(r.outputs.empty());
@@ -649,16 +657,10 @@ TEST(MrioEkf, ASparseFrameOfASingleRadarIsNotAStop) {
 // would have shown in the IMU. The filter coasts on the IMU. Forced, it stopped: 9.8 m off at the
 // end (measured with zero_velocity_max_forced_speed = 10).
 TEST(MrioEkf, ABlindSpellOfASingleRadarWhileCruisingIsNotAStop) {
-  StopAndGoRun run;
-  run.t_stop = 1e3;
-  run.end = 40.0;
-  SimOptions so;
-  so.blind_from = 20.0;
-  so.blind_to = 21.5;
-  so.landmarks_x_max = 30.0;
-  Rig rig;
-  rig.T_bi = so.T_bi;
-  rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
+  LoneRadarCruise c;
+  c.so.blind_from = 20.0;
+  c.so.blind_to = 21.5;
+  const auto& [run, so, rig] = c;
   MrioEkfOptions forcing = defaultMrioEkfOptions();
   forcing.stage1.zero_velocity_max_forced_speed = 10.0;
   for (const std::string mode : {"2d", "3d"}) {
