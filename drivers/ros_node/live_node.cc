@@ -278,7 +278,7 @@ void LiveNode::publish(const EstimatorOutput& out) {
   nav_msgs::Odometry odom;
   odom.header.stamp = detail::toRosTime(s.t, "output state");
   odom.header.frame_id = options_.odom_frame;
-  odom.child_frame_id = config_.body_frame;
+  odom.child_frame_id = run_ ? run_->body_frame : config_.body_frame;
   odom.pose.pose.position.x = s.p_wb.x();
   odom.pose.pose.position.y = s.p_wb.y();
   odom.pose.pose.position.z = s.p_wb.z();

@@ -24,6 +24,7 @@ namespace fs = std::filesystem;
 #define EXPECT_CONTAINS(haystack, needle) EXPECT_NE((haystack).find(needle), std::string::npos) << (haystack)
 
 struct BagSpec {
+  std::string body_frame = "base_link";  ///< the parent of both sensor frames in /tf_static
   std::string imu_frame = "imu_link";
   bool tf_imu = true;                ///< /tf_static has base_link -> imu_link (180 deg about x)
   std::string doppler = "velocity";  ///< the cloud's Doppler field name
@@ -40,9 +41,9 @@ void writeBag(const std::string& path, const BagSpec& spec) {
   Pose3 T_br;
   T_br.p = {0.5, 0.0, 0.2};
   if (spec.tf_imu)
-    w.writeTfStatic(t0, {{"base_link", "imu_link"}, {"base_link", "radar_front"}}, {T_bi, T_br});
+    w.writeTfStatic(t0, {{spec.body_frame, "imu_link"}, {spec.body_frame, "radar_front"}}, {T_bi, T_br});
   else
-    w.writeTfStatic(t0, {{"base_link", "radar_front"}}, {T_br});
+    w.writeTfStatic(t0, {{spec.body_frame, "radar_front"}}, {T_br});
   CloudLayout layout;
   layout.doppler_field = spec.doppler;
   std::vector<RadarPoint> points;
@@ -117,6 +118,30 @@ TEST(ResolveRun, ImuWithoutFrameIdAndNoImuFrameIsAssumedAtTheBody) {
   for (const std::string& n : r.notes) notes += n + "\n";
   // The note says what was assumed and why, not that '' is the body frame.
   EXPECT_CONTAINS(notes, "identity assumed (the Imu messages on /imu have an empty frame_id");
+}
+
+// A tree rooted at another body frame (base_footprint -> imu_link, radar_front) and no base_link
+// anywhere: with no body_frame in the config, the root every sensor frame hangs from is the body,
+// said in a note and echoed in the effective config; the extrinsics come from it. A body_frame the
+// config names is kept, and a missing one is still an error naming it.
+TEST(ResolveRun, WithoutBaseLinkTheSensorsTreeRootIsTheBodyFrame) {
+  const test::TempDir tmp("mrio_resolve");
+  const std::string bag = bagWith(tmp, "footprint.bag", [](BagSpec& s) { s.body_frame = "base_footprint"; });
+  const ResolvedRun r = resolveRun(RunConfig{}, inspectBag(bag));
+  EXPECT_EQ(r.body_frame, "base_footprint");
+  EXPECT_NEAR(std::abs(r.rig.T_bi.q.x()), 1.0, 1e-9);  // the upside-down IMU, from base_footprint
+  ASSERT_EQ(r.rig.radars.size(), 1u);
+  EXPECT_NEAR(r.rig.radars[0].T_br.p.x(), 0.5, 1e-9);
+  std::string notes;
+  for (const std::string& n : r.notes) notes += n + "\n";
+  EXPECT_CONTAINS(notes, "body frame: 'base_footprint', the root of the /tf_static tree");
+  EXPECT_CONTAINS(effectiveConfigJson(RunConfig{}, r), "\"body_frame\": \"base_footprint\"");
+  RunConfig named = loadRunConfigFromString("body_frame: base_link\n", "run.yaml");
+  const std::string msg = resolveError(named, bag);
+  EXPECT_CONTAINS(msg, "not linked to body frame 'base_link'");
+  // With base_link in /tf_static the default stays.
+  const std::string usual = bagWith(tmp, "usual.bag");
+  EXPECT_EQ(resolveRun(RunConfig{}, inspectBag(usual)).body_frame, "base_link");
 }
 
 TEST(ResolveRun, SeveralPoseTopicsNameTheCandidatesAndTheOption) {

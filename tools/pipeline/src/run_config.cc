@@ -78,6 +78,40 @@ std::vector<std::string> unusedImuFrames(const BagInventory& inventory, const Ru
   return {out.begin(), out.end()};
 }
 
+const RadarSetup* findSetup(const RunConfig& config, const std::string& topic) {
+  for (const RadarSetup& r : config.radars)
+    if (r.input.topic == topic) return &r;
+  return nullptr;
+}
+
+/// Where `default_body` appears nowhere in /tf_static (or the /tf fallback): the one frame that is
+/// a parent but never a child there and links to every sensor frame (a tree rooted at
+/// base_footprint or body instead of base_link). nullopt when the default is there, there are no
+/// sensor frames, or the root is not unique.
+std::optional<std::string> sensorTreeRoot(const BagInventory& inventory, const std::string& default_body,
+                                          const std::vector<std::string>& sensor_frames) {
+  const std::string body = stripSlash(default_body);
+  std::set<std::string> parents, children;
+  for (const std::vector<StaticTransform>* set : {&inventory.tf_static, &inventory.tf_fallback})
+    for (const StaticTransform& st : *set) {
+      parents.insert(stripSlash(st.parent));
+      children.insert(stripSlash(st.child));
+    }
+  if (sensor_frames.empty() || parents.count(body) || children.count(body)) return std::nullopt;
+  std::vector<std::string> roots;
+  for (const std::string& p : parents) {
+    if (children.count(p)) continue;
+    bool links_all = true;
+    for (const std::string& f : sensor_frames) {
+      bool from_tf = false;
+      if (stripSlash(f) != p && !lookupStatic(inventory, p, f, &from_tf)) links_all = false;
+    }
+    if (links_all) roots.push_back(p);
+  }
+  if (roots.size() != 1) return std::nullopt;
+  return roots.front();
+}
+
 /// When radar discovery found nothing, the cloud topics resolveInput skipped (with their fields,
 /// from its notes) and the config key that names another Doppler field; "" otherwise.
 std::string radarDiscoveryHint(const BagInventory& inventory, const BagInputConfig& input,
@@ -127,6 +161,7 @@ RunConfig parse(YamlSection root) {
     if (!(c.input.reorder_window_s >= 0.0)) in.fail("reorder_window_s", "must be >= 0");
     in.finish();
   }
+  c.body_frame_given = root.has("body_frame");
   root.read("body_frame", c.body_frame);
   if (root.has("imu")) {
     YamlSection imu = root.section("imu");
@@ -193,8 +228,9 @@ RunConfig loadRunConfigFromString(const std::string& yaml, const std::string& na
   return parse(YamlSection::loadString(yaml, name));
 }
 
-ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory,
+ResolvedRun resolveRun(const RunConfig& requested, const BagInventory& inventory,
                        const std::string& ground_truth_option) {
+  RunConfig config = requested;  // body_frame may be inferred below
   ResolvedRun out;
   BagInputConfig input = config.input;
   input.radars.clear();
@@ -218,6 +254,25 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory,
   const BagTopicInfo* imu_info = inventory.find(out.input.imu_topic);
   const std::string imu_frame =
       !config.imu_frame.empty() ? config.imu_frame : (imu_info ? imu_info->frame_id : "");
+  if (!config.body_frame_given) {
+    std::vector<std::string> sensor_frames;
+    if (!imu_frame.empty()) sensor_frames.push_back(imu_frame);
+    for (const RadarTopicConfig& topic : out.input.radars) {
+      const RadarSetup* setup = findSetup(config, topic.topic);
+      const BagTopicInfo* info = inventory.find(topic.topic);
+      const std::string frame =
+          setup && !setup->frame_id.empty() ? setup->frame_id : (info ? info->frame_id : "");
+      if (!frame.empty()) sensor_frames.push_back(frame);
+    }
+    if (std::optional<std::string> root = sensorTreeRoot(inventory, config.body_frame, sensor_frames)) {
+      out.notes.push_back(fmt::format(
+          "body frame: '{}', the root of the /tf_static tree the IMU and radar frames hang from ('{}' is not "
+          "in it; set body_frame: in the config to choose another)",
+          *root, config.body_frame));
+      config.body_frame = *root;
+    }
+  }
+  out.body_frame = config.body_frame;
   if (config.T_bi) {
     out.rig.T_bi = *config.T_bi;
     out.notes.push_back("imu extrinsic T_bi: from the config");
@@ -255,9 +310,7 @@ ResolvedRun resolveRun(const RunConfig& config, const BagInventory& inventory,
   // Radar extrinsics, in the order of the resolved topics (radar_id = index).
   for (std::size_t i = 0; i < out.input.radars.size(); ++i) {
     const RadarTopicConfig& topic = out.input.radars[i];
-    const RadarSetup* setup = nullptr;
-    for (const RadarSetup& r : config.radars)
-      if (r.input.topic == topic.topic) setup = &r;
+    const RadarSetup* setup = findSetup(config, topic.topic);
     RadarExtrinsic radar;
     radar.topic = topic.topic;
     radar.name = setup && !setup->name.empty() ? setup->name : topic.topic;
@@ -322,7 +375,7 @@ std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& reso
       "\"map\": {}}}",
       jsonEscape(config.source), jsonEscape(resolved.input.imu_topic),
       jsonEscape(resolved.input.ground_truth_topic), jsonEscape(resolved.input.pressure_topic),
-      jsonNumber(config.input.reorder_window_s), jsonEscape(config.body_frame), poseJson(resolved.rig.T_bi),
+      jsonNumber(config.input.reorder_window_s), jsonEscape(resolved.body_frame), poseJson(resolved.rig.T_bi),
       radars, jsonEscape(config.estimator), est.str(), map.str());
 }
 

@@ -26,6 +26,7 @@ struct RunConfig {
   std::string source = "(built-in defaults)";  ///< file the config came from
   BagInputConfig input;                        ///< radars filled from `radars` below
   std::string body_frame = "base_link";
+  bool body_frame_given = false;   ///< set in the config (else base_link, or the sensors' tree root)
   std::string imu_frame;           ///< empty: the Imu messages' frame_id
   std::optional<Pose3> T_bi;       ///< empty: /tf_static, identity when the IMU frame is the body
   std::vector<RadarSetup> radars;  ///< empty: discovered
@@ -42,6 +43,7 @@ RunConfig loadRunConfigFromString(const std::string& yaml, const std::string& na
 /// Resolves topics against the bag and builds the rig. Throws naming the file, topic or frame.
 struct ResolvedRun {
   BagInputConfig input;
+  std::string body_frame;  ///< the config's, or where base_link is absent, the sensors' tree root
   Rig rig;
   std::vector<std::string> notes;  ///< what was discovered
 };
