@@ -13,6 +13,20 @@ namespace {
 constexpr double kMinSlotGap = 0.1, kMaxSlotGap = 0.25;
 // A silent slot is a stop when the held speed is within this many of its sigmas of zero.
 constexpr double kSilentStopSigmas = 3.0;
+// Points a radar must hold in a slot to count towards start_min_radars.
+constexpr std::size_t kStartPoints = 3;
+// [m/s] Slower first solves start a standstill without that support: a robot driving off from
+// rest shows a few points of slow walls first, before most of its radars see them.
+constexpr double kStartSupportSpeed = 0.25;
+
+int radarsWithPoints(const std::vector<SlotScan>& scans, std::size_t min_points) {
+  std::vector<int> ids;
+  for (const SlotScan& s : scans)
+    if (s.scan->points.size() >= min_points &&
+        std::find(ids.begin(), ids.end(), s.scan->radar_id) == ids.end())
+      ids.push_back(s.scan->radar_id);
+  return static_cast<int>(ids.size());
+}
 }  // namespace
 
 void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
@@ -22,6 +36,7 @@ void visitOptions(OptionsVisitor& v, DeadReckoningOptions& o) {
   v.field("max_accel", o.max_accel);
   v.field("radar_max_sigma", o.radar_max_sigma);
   v.field("silent_min_radars", o.silent_min_radars);
+  v.field("start_min_radars", o.start_min_radars);
   v.field("rate_settle_s", o.rate_settle_s);
   v.field("rate_lookahead_s", o.rate_lookahead_s);
 }
@@ -32,7 +47,8 @@ std::string DeadReckoningOptions::validate() const {
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (!(max_accel > 0.0)) return "max_accel must be > 0";
   if (!(radar_max_sigma > 0.0)) return "radar_max_sigma must be > 0";
-  if (silent_min_radars < 0) return "silent_min_radars must be >= 0";
+  if (silent_min_radars < 0 || start_min_radars < 0)
+    return "silent_min_radars and start_min_radars must be >= 0";
   if (!(rate_settle_s >= 0.0 && rate_lookahead_s >= 0.0))
     return "rate_settle_s and rate_lookahead_s must be >= 0";
   return "";
@@ -119,6 +135,13 @@ void RadarGyroDeadReckoning::processSlot() {
   if (silent_stop) stats_.count("radar/silent_stops");
   const bool certain = ego.ok() && ego.sigmasBelow(options_.radar_max_sigma);
   if (ego.ok() && !certain) stats_.count("radar/uncertain_velocity");
+  // Held at zero since a stop: a fast first solve seen by too few radars is not taken (it may
+  // still end the standstill, so the tilt is not averaged over an acceleration).
+  const bool unsupported_start =
+      certain && v_b_.isZero() && ego.v_b.norm() > kStartSupportSpeed &&
+      radarsWithPoints(scans, kStartPoints) <
+          std::min(options_.start_min_radars, static_cast<int>(rig_.radars.size()));
+  if (unsupported_start) stats_.count("radar/start_without_support");
   using Verdict = StandstillDetector::RadarVerdict;
   // Plausibility instead of a filter: no vehicle changes speed faster than max_accel (a standing
   // robot that sees only walking people gets their velocity from the solve). A bigger change, as
@@ -149,7 +172,7 @@ void RadarGyroDeadReckoning::processSlot() {
                                : moving       ? Verdict::kMoving
                                               : Verdict::kNone);
   if (!initialized_) return;
-  if (certain && plausible) v_b_ = ego.v_b;
+  if (certain && plausible && !unsupported_start) v_b_ = ego.v_b;
   if (silent_stop) {
     v_b_.setZero();
     last_velocity_t_ = t_slot;

@@ -7,7 +7,7 @@ developed against. This one generates the other simulator's Pixhawk tunnel loop 
 stop) and runs mrio-ekf, mrio-window and dead-reckoning on it through the command line, zero
 config, and mrio-ekf once more on its front radar alone (a config that lists only that topic; the
 extrinsic still comes from the bag's /tf_static). Bounds are about twice what was measured (session
-9: mrio-ekf 0.044 m 2D / 0.35 % RTE, mrio-window 0.072 m / 0.42 %, dead-reckoning 0.233 m / 1.25 %,
+9: mrio-ekf 0.044 m 2D / 0.35 % RTE, mrio-window 0.072 m / 0.43 %, dead-reckoning 0.215 m / 1.18 %,
 mrio-ekf front radar 0.144 m / 0.66 %): a frame, sign or lever-arm error costs metres here, the
 stop among ghosts cost dead reckoning 3.2 m before it learnt to hold one, and the front radar's
 sparse frames, taken for standstills, cost mrio-ekf 9 m before the standstill detector learnt that

@@ -140,6 +140,12 @@ struct SimOptions {
   /// [s] from ghosts_from until ghosts_until every scan also holds 4 ghost / person points with
   /// random Doppler (+-2 m/s)
   double ghosts_from = -1e9, ghosts_until = -1.0;
+  /// [s] from person_from until person_until radar person_radar also holds 5 points of a person
+  /// walking past and its mirror images, whose Doppler reads as if the body moved at person_v_b
+  /// (-1: none)
+  int person_radar = -1;
+  double person_from = -1.0, person_until = -1.0;
+  Vec3 person_v_b = Vec3(-0.6, 0.1, 0.0);
   bool publish_empty_scans = true;  ///< false: a scan with no point is not published at all
   /// every Nth frame of each radar keeps only its first 2 points, too few to solve (0: none)
   int sparse_every = 0;
@@ -230,6 +236,17 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         p.doppler = 2.0 * u(rng);
         p.intensity = 20.0;
         e.scan.points.push_back(p);
+      }
+      if (static_cast<int>(j) == so.person_radar && t >= so.person_from && t < so.person_until) {
+        const Vec3 v_person_r = r.T_br.R().transpose() * so.person_v_b;
+        for (int g = 0; g < 5; ++g) {  // spread over the field of view, as its mirror images on the walls
+          RadarPoint p;
+          const double az = (-40.0 + 20.0 * g) * kDeg, el = (g % 2 ? 12.0 : -8.0) * kDeg;
+          p.p_r = 3.0 * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+          p.doppler = -(p.p_r.normalized()).dot(v_person_r) + so.doppler_sigma * n01(rng);
+          p.intensity = 20.0;
+          e.scan.points.push_back(p);
+        }
       }
       if (so.sparse_every > 0 && k % so.sparse_every == so.sparse_every - 1 && e.scan.points.size() > 2)
         e.scan.points.resize(2);
@@ -730,6 +747,33 @@ TEST(DeadReckoning, HoldsAStopWhereOnlyGhostsMove) {
   EXPECT_NEAR(held.outputs.back().state.gyro_bias.z(), so.gyro_bias_i.z(), 3e-4);
   EXPECT_LT(held.final_error_2d, 0.05);
   EXPECT_GT(taken.final_error_2d, 5.0 * held.final_error_2d);
+}
+
+// A person walks past the stopped robot in view of one radar (5 coherent points per scan for 2 s;
+// clutter removal has deleted the walls): a certain, plausible solve of 0.6 m/s. Leaving a stop
+// takes the walls, seen by most radars (start_min_radars), so the yardstick holds the stop.
+// Measured: 0.037 m at the end with the person, 0.038 m without, 1.71 m with start_min_radars 0.
+TEST(DeadReckoning, APersonPastTheStoppedRobotDoesNotStartIt) {
+  StopAndGoRun run;
+  SimOptions so;
+  so.clutter_gate = 0.0625;
+  so.doppler_sigma = 0.005;
+  so.person_radar = 1;
+  so.person_from = run.t_stop + 1.5;
+  so.person_until = run.t_stop + 3.5;
+  const Rig rig = fourRadarRig(so.T_bi);
+  SimOptions nobody = so;
+  nobody.person_radar = -1;
+  EstimatorSettings settings;
+  const RunResult held = runSettings("dead-reckoning", settings, run, so, rig);
+  const RunResult clean = runSettings("dead-reckoning", settings, run, nobody, rig);
+  settings.dead_reckoning.start_min_radars = 0;
+  const RunResult taken = runSettings("dead-reckoning", settings, run, so, rig);
+  std::cout << "dead reckoning, a person past the stop: " << held.final_error_2d << " m held, "
+            << clean.final_error_2d << " m without the person, " << taken.final_error_2d << " m taken\n";
+  EXPECT_GT(held.stats.counter("radar/start_without_support"), 5);
+  EXPECT_LT(held.final_error_2d, clean.final_error_2d + 0.05);
+  EXPECT_GT(taken.final_error_2d, held.final_error_2d + 0.2) << "the person's velocity was never a risk";
 }
 
 TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {

@@ -35,6 +35,11 @@ struct DeadReckoningOptions {
   /// robot rolling slower than its gate. Silence at speed is a blind spell and holds the velocity.
   /// 0: never.
   int silent_min_radars = 3;
+  /// Leaving a standstill takes the walls, which a moving robot sees moving in most of its radars:
+  /// a solve taken at rest needs at least this many radars (at most the rig's) with 3 or more
+  /// points. A person walking past a robot at rest shows in one or two (the second simulator's
+  /// mid-run stop: their 0.57 m/s taken for 0.9 s). 0: no such rule.
+  int start_min_radars = 3;
   /// The gyro bias is the mean over a standstill's interior, as mrio-ekf takes it: samples within
   /// rate_settle_s of its start or rate_lookahead_s of its end are left out (a robot rolling to a
   /// stop or starting a pivot turns by less than any detector threshold; averaged in, that turned
