@@ -58,6 +58,9 @@ CompareRequest loopRequest(const std::string& bag, const std::filesystem::path& 
   req.estimators = std::move(estimators);
   req.out_dir = (dir / "runs").string();
   req.plots = false;
+  // Iterations, not the machine's load, bound the solves in tests: with the default 0.02 s cap an
+  // ASan build on a loaded 2-core machine took 0.048 -> 0.064 m/s^2 of bias error here.
+  req.config.estimators.mrio_window.max_solve_time_s = 10.0;
   return req;
 }
 
