@@ -633,11 +633,6 @@ TEST(MrioEkf, SilentRadarsWhileDrivingAreNotAStop) {
   EXPECT_LT(r.final_error_2d, 0.1);
 }
 
-// One radar (the front one) while cruising straight at 0.5 m/s, where the IMU is as quiet as at
-// rest, with every 15th frame too sparse to solve (as the second simulator's front radar has):
-// such a slot must not make the robot "static". Before the fix the detector forgot the "moving"
-// at every such slot, the filter's gate refused the zero velocity, but the refusals were counted
-// across the drive, so the sixth one was forced: the filter stopped at 0.5 m/s and ended 9 m off.
 // The front radar alone, cruising straight at 0.5 m/s from 4 s to 40 s, scatterers all the way.
 struct LoneRadarCruise {
   StopAndGoRun run;
@@ -652,6 +647,11 @@ struct LoneRadarCruise {
   }
 };
 
+// One radar (the front one) while cruising straight at 0.5 m/s, where the IMU is as quiet as at
+// rest, with every 15th frame too sparse to solve (as the second simulator's front radar has):
+// such a slot must not make the robot "static". Before the fix the detector forgot the "moving"
+// at every such slot, the filter's gate refused the zero velocity, but the refusals were counted
+// across the drive, so the sixth one was forced: the filter stopped at 0.5 m/s and ended 9 m off.
 TEST(MrioEkf, ASparseFrameOfASingleRadarIsNotAStop) {
   LoneRadarCruise c;
   c.so.sparse_every = 15;

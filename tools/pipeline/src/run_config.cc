@@ -375,8 +375,9 @@ std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& reso
       "\"map\": {}}}",
       jsonEscape(config.source), jsonEscape(resolved.input.imu_topic),
       jsonEscape(resolved.input.ground_truth_topic), jsonEscape(resolved.input.pressure_topic),
-      jsonNumber(config.input.reorder_window_s), jsonEscape(resolved.body_frame), poseJson(resolved.rig.T_bi),
-      radars, jsonEscape(config.estimator), est.str(), map.str());
+      jsonNumber(config.input.reorder_window_s),
+      jsonEscape(resolved.body_frame.empty() ? config.body_frame : resolved.body_frame),
+      poseJson(resolved.rig.T_bi), radars, jsonEscape(config.estimator), est.str(), map.str());
 }
 
 }  // namespace mrio
