@@ -11,7 +11,8 @@ extrinsic still comes from the bag's /tf_static). Bounds are about twice what wa
 mrio-ekf front radar 0.144 m / 0.66 %): a frame, sign or lever-arm error costs metres here, the
 stop among ghosts cost dead reckoning 3.2 m before it learnt to hold one, and the front radar's
 sparse frames, taken for standstills, cost mrio-ekf 9 m before the standstill detector learnt that
-a frame it cannot judge says nothing.
+a frame it cannot judge says nothing. Dead reckoning's bound stays at session 8's 0.30 m / 2.0 %, now
+1.4x what it measures (its stops are held 0.35 s longer since session 9).
 
 Usage: cross_generator.py MRIO_BINARY. Exit 77 (skipped) where Debian's python3-numpy,
 python3-rosbag or python3-sensor-msgs are missing.
@@ -30,7 +31,7 @@ PYTHON = '/usr/bin/python3'
 RUNS = {
     'mrio-ekf': ('mrio-ekf', None, 0.12, 0.7),
     'mrio-window': ('mrio-window', None, 0.18, 0.9),
-    'dead-reckoning': ('dead-reckoning', None, 0.45, 2.5),
+    'dead-reckoning': ('dead-reckoning', None, 0.30, 2.0),
     'mrio-ekf-front': ('mrio-ekf', 'radars:\n  - topic: /radar_front/points\n', 0.30, 1.3),
 }
 
