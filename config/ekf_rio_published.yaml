@@ -53,10 +53,13 @@ estimators:
       gyro_std_max: 0.02
       accel_std_max: 0.15
       moving_speed: 0.08
+      static_speed: 0.04
       max_rate: 0.005
       max_rate_uncalibrated: 0.05
       radar_memory_s: 0.35
       init_static_s: 0.5                # shortest standstill accepted for initialisation
+      accel_shift_max: 0.0              # off: no creep test (mrio-ekf's 0.04 m/s^2), as published
+      accel_shift_hold_s: 2.0
     outlier_percentil_radar: 0.05       # [D] chi-square(3) gate at the 95 % quantile (<= 0.001: off)
     use_w: true                         # [D] use_w: lever arm omega x l_br in the measurement
     radar_frame_ms: 18.5                # [C] radar_frame_ms: clone at trigger + half the frame

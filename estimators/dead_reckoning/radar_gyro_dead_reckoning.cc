@@ -131,7 +131,7 @@ void RadarGyroDeadReckoning::processSlot() {
   const std::optional<double> silent =
       silentSlotSigma(scans, ego.n_points, rig_, options_.silent_min_radars, options_.ego_velocity.min_points,
                       options_.ego_velocity.zero_doppler_abs);
-  const bool silent_stop = silent && v_b_.norm() < kSilentStopSigmas * *silent;
+  const bool silent_stop = silent && v_b_.norm() < kSilentStopSigmas * *silent && !standstill_.accelerating();
   if (silent_stop) stats_.count("radar/silent_stops");
   const bool certain = ego.ok() && ego.sigmasBelow(options_.radar_max_sigma);
   if (ego.ok() && !certain) stats_.count("radar/uncertain_velocity");
@@ -165,9 +165,10 @@ void RadarGyroDeadReckoning::processSlot() {
     candidate_.reset();
   }
   const bool trusted = certain && plausible && ego.status == EgoVelocityResult::Status::kOk;
-  const bool moving = trusted && ego.v_b.norm() > options_.standstill.moving_speed;
+  const Verdict speed_verdict = trusted ? standstill_.verdictForSpeed(ego.v_b.norm()) : Verdict::kNone;
+  const bool moving = speed_verdict == Verdict::kMoving;
   const bool static_verdict =
-      ego.status == EgoVelocityResult::Status::kStatic || silent_stop || (trusted && !moving);
+      ego.status == EgoVelocityResult::Status::kStatic || silent_stop || speed_verdict == Verdict::kStatic;
   standstill_.addRadar(t_slot, static_verdict ? Verdict::kStatic
                                : moving       ? Verdict::kMoving
                                               : Verdict::kNone);

@@ -111,7 +111,7 @@ StandstillDetector::RadarVerdict EkfRio::radarVerdict(const RioRadarVelocity& es
   using Verdict = StandstillDetector::RadarVerdict;
   if (est.status == RioRadarVelocity::Status::kZeroVelocity) return Verdict::kStatic;
   if (est.status != RioRadarVelocity::Status::kOk) return Verdict::kNone;
-  return est.v_r.norm() > options_.standstill.moving_speed ? Verdict::kMoving : Verdict::kStatic;
+  return standstill_.verdictForSpeed(est.v_r.norm());
 }
 
 // ---- initialisation ------------------------------------------------------------------------------

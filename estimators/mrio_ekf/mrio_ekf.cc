@@ -281,8 +281,7 @@ void MrioEkf::processSlot() {
   using Verdict = StandstillDetector::RadarVerdict;
   Verdict verdict = Verdict::kNone;
   if (ego.status == EgoVelocityResult::Status::kStatic) verdict = Verdict::kStatic;
-  if (ego.status == EgoVelocityResult::Status::kOk)
-    verdict = ego.v_b.norm() > options_.standstill.moving_speed ? Verdict::kMoving : Verdict::kStatic;
+  if (ego.status == EgoVelocityResult::Status::kOk) verdict = standstill_.verdictForSpeed(ego.v_b.norm());
   // A radar that says "moving" against the filter (e.g. only pedestrians in view of a standing
   // robot, static clutter removal having deleted the walls) has no vote on standstill.
   if (verdict == Verdict::kMoving && initialized() && options_.stage1.velocity_gate_chi2 > 0.0 &&
@@ -311,18 +310,25 @@ void MrioEkf::processSlot() {
   const bool slot_turning =
       gyro_count_ > 0 && (gyro_sum_ / gyro_count_ - stage1_.gyroBias()).norm() > options_.standstill.max_rate;
   BiasAwareEkf::StandstillUpdate standstill;
-  if (standstill_.isStatic(t_filter_) && !slot_turning) {
+  const bool quiet = standstill_.isQuiet(t_filter_) && !slot_turning;
+  const bool settled = quiet && standstill_.isStatic(t_filter_);
+  if (settled) {
     standstill.velocity = stage1_.updateGatedZeroVelocity();
     if (!standstill.velocity) stats_.count("standstill/zero_velocity_gated");
   } else {
     stage1_.endStandstillAttempts();
   }
-  if (standstill.velocity) {
+  // Gyro slots are gathered while quiet (a robot rolling to a stop does not turn) and released once
+  // a zero velocity is taken; a refused one, or the end of the quiet, drops them.
+  if (quiet && (standstill.velocity || !settled)) {
     const double rate_sigma = standstillGyroSigma();
-    if (record_slots_ && !slot_records_.empty()) slot_records_.back().zero_rate_sample_sigma = rate_sigma;
+    if (record_slots_ && !slot_records_.empty()) {
+      slot_records_.back().zero_rate_sample_sigma = rate_sigma;
+      slot_records_.back().quiet = true;
+    }
     if (gyro_count_ > 0)
       rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_), {gyro_sum_, gyro_count_, rate_sigma});
-    standstill.rate = applyPendingRates(t_filter_);
+    if (standstill.velocity) standstill.rate = applyPendingRates(t_filter_);
   } else {
     stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(rate_slots_.drop()));
   }
@@ -334,7 +340,8 @@ void MrioEkf::processSlot() {
     } else {
       stage2_2d_.updateZeroVelocity();
     }
-  } else if (const std::optional<double> sigma = silentRadarSigma(scans, ego)) {
+  } else if (const std::optional<double> sigma =
+                 standstill_.accelerating() ? std::nullopt : silentRadarSigma(scans, ego)) {
     // Gated: empty scans from a rig driving where nothing reflects must not stop a confident filter.
     if (options_.stage1.velocity_gate_chi2 > 0.0 &&
         stage1_.zeroVelocityNis(*sigma) > options_.stage1.velocity_gate_chi2) {

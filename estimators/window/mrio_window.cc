@@ -93,6 +93,7 @@ void MrioWindow::collectFrontEnd() {
       in.is_static = out.state.is_static;
       in.silent_sigma = rec.silent_sigma;
       in.zero_rate_sample_sigma = rec.zero_rate_sample_sigma;
+      in.quiet = rec.quiet;
       in.realtime = out;
       in.realtime.smoothed = false;
       // The front end refers a slot to the IMU sample it had propagated to: the latest one, or the

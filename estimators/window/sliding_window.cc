@@ -83,7 +83,7 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
     s.static_since = input.t;
   } else {
     Slot& prev = slots_.back();
-    s.static_since = prev.in.is_static ? prev.static_since : input.t;
+    s.static_since = prev.in.quiet ? prev.static_since : input.t;
     const Eigen::Map<const Vec3> ba(prev.speed_bias.data() + 3), bg(prev.speed_bias.data() + 6);
     prev.imu_to_next = std::make_unique<ImuPreintegration>(noise_, ba, bg);
     BodyImu last = prev.in.imu;
@@ -125,12 +125,15 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
 }
 
 bool SlidingWindow::calibratesGyro(std::size_t k) const {
+  // As the front end's rate slots: gathered while quiet, past the settling time, once the quiet has
+  // outlasted them by the lookahead and a zero velocity has been taken.
   const Slot& s = slots_[k];
-  if (!s.in.is_static || s.gyro_count == 0) return false;
+  if (!s.in.quiet || s.gyro_count == 0) return false;
   if (toSeconds(s.in.t - s.static_since) < options_.front_end.standstill_rate_settle_s - 1e-6) return false;
   for (std::size_t j = k + 1; j < slots_.size(); ++j) {
-    if (!slots_[j].in.is_static) return false;
-    if (toSeconds(slots_[j].in.t - s.in.t) >= options_.front_end.standstill_rate_lookahead_s - 1e-6)
+    if (!slots_[j].in.quiet) return false;
+    if (slots_[j].in.is_static &&
+        toSeconds(slots_[j].in.t - s.in.t) >= options_.front_end.standstill_rate_lookahead_s - 1e-6)
       return true;
   }
   return false;  // not known yet: a later solve (or the marginalisation) takes it
@@ -168,18 +171,17 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
   if (s.in.silent_sigma > 0.0 && !s.in.is_static)
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / s.in.silent_sigma),
         {kPose, kSpeedBias});
-  if (s.in.is_static) {
+  if (s.in.is_static)
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / options_.zero_velocity_sigma),
         {kPose, kSpeedBias});
-    if (calibratesGyro(k)) {
-      Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero();
-      b0.tail<3>() = s.gyro_mean;
-      Eigen::Matrix<double, 6, 6> L = Eigen::Matrix<double, 6, 6>::Zero();
-      const double sigma =
-          s.in.zero_rate_sample_sigma > 0.0 ? s.in.zero_rate_sample_sigma : options_.zero_rate_sigma;
-      L.bottomRightCorner<3, 3>() = Mat3::Identity() * std::sqrt(s.gyro_count) / sigma;
-      add(std::make_unique<BiasFactor>(b0, L), {kSpeedBias});
-    }
+  if (calibratesGyro(k)) {
+    Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero();
+    b0.tail<3>() = s.gyro_mean;
+    Eigen::Matrix<double, 6, 6> L = Eigen::Matrix<double, 6, 6>::Zero();
+    const double sigma =
+        s.in.zero_rate_sample_sigma > 0.0 ? s.in.zero_rate_sample_sigma : options_.zero_rate_sigma;
+    L.bottomRightCorner<3, 3>() = Mat3::Identity() * std::sqrt(s.gyro_count) / sigma;
+    add(std::make_unique<BiasFactor>(b0, L), {kSpeedBias});
   }
   if (s.first) {
     // Start of the run: the front end's initialisation (levelled, standstill or radar velocity).

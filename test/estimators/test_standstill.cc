@@ -1,8 +1,10 @@
 // Standstill detection from the data: IMU quiet over a window and the radar not saying "moving".
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
+#include <iostream>
 #include <random>
 
 #include "mrio/core/conventions.h"
@@ -52,8 +54,11 @@ TEST(Standstill, QuietImuAndStaticRadarIsStaticAfterTheWindow) {
   EXPECT_FALSE(d.isStatic(fromSeconds(0.3)));
   feed(d, 0.3, 0.5, quietImu(0.02, 0.002, 2), radar);
   EXPECT_TRUE(d.imuQuiet());
-  EXPECT_TRUE(d.isStatic(fromSeconds(0.495)));
+  EXPECT_TRUE(d.isQuiet(fromSeconds(0.495)));
+  // Not static yet: its mean specific force is judged against its own once that spans half a window.
+  EXPECT_FALSE(d.isStatic(fromSeconds(0.495)));
   feed(d, 0.5, 2.0, quietImu(0.02, 0.002, 3), radar);
+  EXPECT_TRUE(d.isStatic(fromSeconds(1.995)));
   // Static since ~0.32 s (the first sample with 0.8 of a window behind it).
   EXPECT_NEAR(d.staticDuration(fromSeconds(1.995)), 1.995 - 0.32, 0.02);
   // The window means: gravity and the gyro bias, to the noise averaged over ~80 samples.
@@ -91,7 +96,9 @@ TEST(Standstill, RadarMovingIsNotStaticEvenWithAQuietImu) {
   EXPECT_FALSE(d.isStatic(fromSeconds(2.195)));
   feed(d, 2.2, 2.4, quietImu(0.02, 0.002, 7), nullptr);
   EXPECT_FALSE(d.radarSaysMoving(fromSeconds(2.395)));
-  EXPECT_TRUE(d.isStatic(fromSeconds(2.395)));
+  EXPECT_TRUE(d.isQuiet(fromSeconds(2.395)));
+  feed(d, 2.4, 2.7, quietImu(0.02, 0.002, 17), nullptr);
+  EXPECT_TRUE(d.isStatic(fromSeconds(2.695)));
 }
 
 // A slot the radar could not judge (kNone: a frame with too few points, a rejected solve) between
@@ -110,7 +117,7 @@ TEST(Standstill, AnUnjudgedSlotDoesNotEraseARecentMoving) {
   feed(d, 2.0, 2.1, quietImu(0.02, 0.002, 12), [](double) { return Verdict::kNone; });
   EXPECT_FALSE(d.isStatic(fromSeconds(2.095)));
   feed(d, 2.1, 2.3, quietImu(0.02, 0.002, 13), [](double) { return Verdict::kNone; });
-  EXPECT_TRUE(d.isStatic(fromSeconds(2.295)));
+  EXPECT_TRUE(d.isQuiet(fromSeconds(2.295)));
   // A static verdict is not kept alive the same way: it is no objection to begin with.
   StandstillDetector s{StandstillOptions{}};
   feed(s, 0.0, 1.0, quietImu(0.02, 0.002, 14), [](double) { return Verdict::kStatic; });
@@ -157,6 +164,123 @@ TEST(Standstill, DurationRestartsAfterMotion) {
   EXPECT_NEAR(d.staticDuration(fromSeconds(2.995)), 2.995 - 1.9, 0.05);
 }
 
+// A robot creeping off: its acceleration rises smoothly to 0.1 m/s^2 over a second (a C2 ramp, as a
+// drive's speed controller starts), too gently for the std test, while static clutter removal leaves
+// the radar blind below a few cm/s (no verdict; the simulated rig sees the walls from ~0.07 m/s, 1.2 s
+// in). The specific force leaving the standstill's own mean by 0.04 m/s^2 ends the standstill 0.65 s
+// after the onset (measured), at 0.017 m/s, and the end holds through a steady acceleration that the
+// std test and a fresh mean would both pass. Without the test (accel_shift_max 0) the detector stays
+// static, and a filter holds zero velocity until the radar sees the robot: ~4 cm lost.
+TEST(Standstill, ACreepingStartEndsTheStandstillBeforeTheRadarSeesIt) {
+  const auto creep = [](double onset) {
+    auto quiet = quietImu(0.014, 0.0014, 21);  // the Pixhawk's per-sample noise at 200 Hz
+    return [=](double t) {
+      auto [a, g] = quiet(t);
+      const double x = std::clamp(t - onset, 0.0, 1.0);
+      a.x() += 0.1 * x * x * x * (10.0 + x * (-15.0 + 6.0 * x));
+      return std::make_pair(a, g);
+    };
+  };
+  const auto speed = [](double t_since_onset) {  // of the ramp above, integrated
+    const double x = std::clamp(t_since_onset, 0.0, 1.0);
+    return 0.1 * x * x * x * x * (2.5 + x * (-3.0 + x)) + 0.1 * std::max(0.0, t_since_onset - 1.0);
+  };
+  StandstillOptions o;
+  StandstillDetector d(o);
+  StandstillOptions off = o;
+  off.accel_shift_max = 0.0;
+  StandstillDetector blind(off);
+  const double onset = 3.0;
+  double t_end = -1.0;
+  for (int k = 0; k < 200 * 6; ++k) {
+    const double t = k / 200.0;
+    const auto [a, g] = creep(onset)(t);
+    d.addImu(fromSeconds(t), a, g);
+    blind.addImu(fromSeconds(t), a, g);
+    if (k % 20 == 0) {
+      d.addRadar(fromSeconds(t), Verdict::kNone);
+      blind.addRadar(fromSeconds(t), Verdict::kNone);
+    }
+    if (t > 2.0 && t < onset) {
+      ASSERT_TRUE(d.isStatic(fromSeconds(t))) << "at rest, t=" << t;
+    }
+    if (t > onset && t_end < 0.0 && !d.isStatic(fromSeconds(t))) t_end = t;
+    if (t_end > 0.0 && t < t_end + o.accel_shift_hold_s - 0.01) {
+      EXPECT_FALSE(d.isStatic(fromSeconds(t))) << "held, t=" << t;
+    }
+  }
+  ASSERT_GT(t_end, onset);
+  std::cout << "standstill ended " << t_end - onset << " s after the onset, at " << speed(t_end - onset)
+            << " m/s\n";
+  EXPECT_LT(t_end - onset, 0.8);
+  EXPECT_LT(speed(t_end - onset), 0.025);
+  EXPECT_TRUE(blind.isStatic(fromSeconds(5.995))) << "the std test alone sees no creep";
+}
+
+// Rolling to a stop: the radar said "moving" until 1.5 s and then nothing (blind below a few cm/s),
+// and the deceleration fades out over 1.5 s, until 3 s. The detector is quiet once the verdict has
+// expired (the gyro may calibrate from then on), static 0.2 s later at the earliest, once its mean
+// specific force has been judged; a deceleration fading this slowly passes that test at 2.05 s
+// (measured: 0.07 m/s^2, 0.03 m/s left), and its further change re-judges it, but never ends the
+// standstill as a start would: the radar saw motion less than 3 s before.
+TEST(Standstill, ARobotRollingToAStopStaysQuiet) {
+  auto quiet = quietImu(0.014, 0.0014, 22);
+  const double t_stop = 3.0;  // the deceleration ends here
+  const auto imu = [&](double t) {
+    auto [a, g] = quiet(t);
+    const double x = std::clamp((t_stop - t) / 1.5, 0.0, 1.0);  // 1 -> 0 over the last 1.5 s
+    a.x() -= 0.1 * x * x * (3.0 - 2.0 * x);
+    return std::make_pair(a, g);
+  };
+  StandstillDetector d{StandstillOptions{}};
+  double first_quiet = -1.0, first_static = -1.0;
+  for (int k = 0; k < 200 * 5; ++k) {
+    const double t = k / 200.0;
+    const auto [a, g] = imu(t);
+    d.addImu(fromSeconds(t), a, g);
+    if (k % 20 == 0) d.addRadar(fromSeconds(t), t < 1.6 ? Verdict::kMoving : Verdict::kNone);
+    if (first_quiet < 0.0 && d.isQuiet(fromSeconds(t))) first_quiet = t;
+    if (first_static < 0.0 && d.isStatic(fromSeconds(t))) first_static = t;
+  }
+  std::cout << "quiet from " << first_quiet << " s, static from " << first_static << " s (stop at " << t_stop
+            << " s)\n";
+  ASSERT_GT(first_quiet, 0.0);
+  ASSERT_GT(first_static, 0.0);
+  EXPECT_NEAR(first_quiet, 1.5 + 0.35, 0.1) << "when the moving verdict expires";
+  EXPECT_GE(first_static, first_quiet + 0.19) << "static before its specific force was judged";
+  EXPECT_NEAR(d.staticDuration(fromSeconds(4.995)), 4.995 - first_quiet, 0.01) << "quiet since";
+  EXPECT_TRUE(d.isStatic(fromSeconds(4.995)));
+}
+
+// A rig tilted slowly by hand at rest (0.6 deg over 4 s, under max_rate): the specific force turns
+// with it, by g sin(0.6 deg) = 0.10 m/s^2, 2.5 times accel_shift_max; measured in a frame the gyro
+// holds fixed it does not move, and the rig stays static.
+TEST(Standstill, ASlowlyTiltedRigStaysStatic) {
+  const Vec3 b_g(0.003, -0.002, 0.001);
+  auto quiet = quietImu(0.014, 0.0014, 23);
+  const auto angle = [](double t) {
+    const double x = std::clamp((t - 2.0) / 4.0, 0.0, 1.0);
+    return 0.6 * M_PI / 180.0 * x * x * (3.0 - 2.0 * x);
+  };
+  const auto imu = [&](double t) {
+    auto [a, g] = quiet(t);
+    const double th = angle(t), rate = (angle(t + 1e-4) - angle(t - 1e-4)) / 2e-4;
+    const Vec3 f(0.1, -0.05 + kGravity * std::sin(th), kGravity * std::cos(th));  // R_x(th)^T g (+ offsets)
+    return std::make_pair(Vec3(a - Vec3(0.1, -0.05, kGravity) + f), Vec3(g + Vec3(rate, 0.0, 0.0)));
+  };
+  StandstillDetector d{StandstillOptions{}};
+  d.setGyroBias(b_g, true);
+  for (int k = 0; k < 200 * 7; ++k) {
+    const double t = k / 200.0;
+    const auto [a, g] = imu(t);
+    d.addImu(fromSeconds(t), a, g);
+    if (k % 20 == 0) d.addRadar(fromSeconds(t), Verdict::kNone);
+    if (t > 1.0) {
+      ASSERT_TRUE(d.isStatic(fromSeconds(t))) << "t=" << t;
+    }
+  }
+}
+
 TEST(Standstill, OptionsValidation) {
   EXPECT_EQ(StandstillOptions{}.validate(), "");
   StandstillOptions o;
@@ -165,6 +289,12 @@ TEST(Standstill, OptionsValidation) {
   o = {};
   o.moving_speed = -1.0;
   EXPECT_NE(o.validate().find("moving_speed"), std::string::npos);
+  o = {};
+  o.static_speed = 0.1;  // above moving_speed
+  EXPECT_NE(o.validate().find("static_speed"), std::string::npos);
+  o = {};
+  o.accel_shift_max = -0.01;
+  EXPECT_NE(o.validate().find("accel_shift_max"), std::string::npos);
 }
 
 }  // namespace

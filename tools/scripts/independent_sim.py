@@ -837,8 +837,10 @@ IMU_PROFILES = {
 # ----------------------------------------------------------------------------------------
 
 
-def simulate_imu(traj, dur, prof_name, rng):
-    P = IMU_PROFILES[prof_name]
+def simulate_imu(traj, dur, prof_name, rng, gyro_walk=None):
+    P = dict(IMU_PROFILES[prof_name])
+    if gyro_walk is not None:
+        P['gyr_rw'] = gyro_walk
     N = int(math.floor(dur * IMU_RATE + 1e-9)) + 1
     t = np.arange(N) / IMU_RATE
     st = traj.eval(t)
@@ -1568,6 +1570,8 @@ def main():
     ap.add_argument('--seed', type=int, required=True)
     ap.add_argument('--imu', choices=['pixhawk', 'vn100'], default='pixhawk')
     ap.add_argument('--clutter-removal', choices=['on', 'off'], default='on')
+    ap.add_argument('--gyro-bias-walk', type=float, default=None, metavar='RAD_S_SQRT_S',
+                    help="override the profile's gyro bias random walk (rad/s/sqrt(s))")
     ap.add_argument('-o', '--output', required=True)
     ap.add_argument('--selfcheck', action='store_true', help='run self-checks after writing')
     args = ap.parse_args()
@@ -1584,7 +1588,7 @@ def main():
     tun = Tunnel(path, tcfg, r_tun)
     sc = tun.scatterers(r_sc)
     t1 = time.time()
-    imu = simulate_imu(traj, dur, args.imu, r_imu)
+    imu = simulate_imu(traj, dur, args.imu, r_imu, args.gyro_bias_walk)
     t2 = time.time()
     radars = simulate_radars(traj, dur, tun, sc, persons, r_rad, args.clutter_removal == 'on')
     t3 = time.time()

@@ -35,7 +35,13 @@ namespace mrio {
 
 struct EkfRioOptions {
   EkfRioRadarOptions radar;
-  StandstillOptions standstill;  ///< the detector mrio-ekf uses (init_mode "standstill")
+  /// The detector mrio-ekf uses (init_mode "standstill"), without its creep test: the published
+  /// filters judge standstill by their own IMU thresholds only.
+  StandstillOptions standstill = [] {
+    StandstillOptions s;
+    s.accel_shift_max = 0.0;
+    return s;
+  }();
 
   // Radar measurement model
   double outlier_percentil_radar = 0.05;  ///< chi-square gate at its (1 - p) quantile; <= 0.001 off

@@ -102,6 +102,9 @@ class MrioEkf : public EstimatorBase {
     double silent_sigma = 0.0;  ///< > 0: every radar came back empty, v_b = 0 with this sigma [m/s]
     /// > 0: at a standstill, the gyro's per-sample scatter the front end's zero-rate term uses [rad/s]
     double zero_rate_sample_sigma = 0.0;
+    /// IMU quiet and the radar not moving: the gyro may calibrate here, even while the robot still
+    /// rolls to a stop and takes no zero velocity yet (the state's is_static).
+    bool quiet = false;
   };
   /// Records every closed slot (off by default: costs a copy of the scans).
   void setRecordSlots(bool on) { record_slots_ = on; }

@@ -39,6 +39,7 @@ struct SlotInput {
   double silent_sigma = 0.0;  ///< > 0: the radars came back empty (MrioEkf::SlotRecord), v_b = 0
   /// > 0: the per-sample gyro sigma of the zero-rate term (MrioEkf::SlotRecord), else zero_rate_sigma
   double zero_rate_sample_sigma = 0.0;
+  bool quiet = false;  ///< the gyro may calibrate here (MrioEkf::SlotRecord::quiet)
   std::optional<Eigen::Quaterniond> ahrs_q_wb;
   EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
   BodyImu imu;               ///< the IMU sample at the slot's time
