@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iostream>
 #include <random>
 
 #include "mrio/core/conventions.h"
@@ -250,6 +251,67 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   const Vec3 up_est = last.q_wb.conjugate() * Vec3::UnitZ(), up_true = sc.R(t).transpose() * Vec3::UnitZ();
   EXPECT_LT((up_est - up_true).norm(), 0.005);  // tilt: what the accel bias would corrupt
   EXPECT_TRUE(last.q_wb.coeffs().allFinite());
+}
+
+// At rest the gyro reads its bias. A robot still rolling to a stop is quiet (no turn) before it is
+// static (its specific force settled, zero velocity taken), and as in the front end its quiet slots
+// calibrate the gyro once the quiet outlasts them by the lookahead (0.6 s) and a zero velocity has
+// been taken. Here 4 s at rest, quiet from the start, static only in the last 0.5 s: the bias is
+// found to 1e-6 rad/s (measured) from a 1.2e-2 start. Counting only static slots (quiet = is_static,
+// as before session 10) none of them has 0.6 s of standstill after it: the yaw-rate bias stays at
+// 1.16e-2 (the radars' lever arms barely see it in 4 s), the horizontal ones 6e-4 and 2e-4.
+TEST(SlidingWindow, QuietSlotsCalibrateTheGyroBeforeTheStandstillSettles) {
+  const Rig rig = sixRadarRig();
+  const Mat3 R = expSO3(Vec3(0.05, -0.03, 0.4));
+  const Vec3 b_a(0.08, -0.06, 0.05), b_g(0.002, -0.0015, 0.012);
+  const auto imuAt = [&](double t) {
+    BodyImu s;
+    s.t = fromSeconds(t);
+    s.accel_b = R.transpose() * (-gravityWorld()) + b_a;
+    s.gyro_b = b_g;
+    return s;
+  };
+  const auto run = [&](bool quiet_before_static) {
+    WindowOptions o;
+    o.max_solve_time_s = 10.0;
+    SlidingWindow w(o, rig);
+    std::mt19937 rng(5);
+    std::normal_distribution<double> n(0.0, 1.0);
+    const int slots = 40;
+    for (int k = 0; k < slots; ++k) {
+      const double t = k * 0.1;
+      SlotInput in;
+      in.t = fromSeconds(t);
+      in.imu = imuAt(t);
+      in.guess.t = in.t;
+      in.guess.q_wb = Eigen::Quaterniond(R);
+      in.guess.p_wb = Vec3(1.0, 2.0, 0.0);
+      if (!w.empty()) in.guess.gyro_bias = w.newest().gyro_bias;
+      in.is_static = k >= slots - 5;
+      in.quiet = quiet_before_static || in.is_static;
+      for (int r = 0; r < static_cast<int>(rig.radars.size()); ++r) {
+        WindowScan scan;
+        scan.radar_id = r;
+        scan.omega_m_b = in.imu.gyro_b;
+        for (int i = 0; i < 12; ++i) {
+          const Vec3 h = Vec3(n(rng), n(rng), 0.3 * n(rng)).normalized();
+          scan.points.push_back({h, 0.03 * n(rng)});  // a static rig: only noise
+        }
+        in.scans.push_back(std::move(scan));
+      }
+      std::vector<BodyImu> imu;
+      if (k > 0)
+        for (int j = 1; j <= 20; ++j) imu.push_back(imuAt(t - 0.1 + j * 0.005));
+      w.addSlot(std::move(in), imu);
+      w.update();
+    }
+    return Vec3(w.newest().gyro_bias - b_g);
+  };
+  const Vec3 quiet = run(true), static_only = run(false);
+  std::cout << "gyro bias error: quiet slots " << quiet.transpose() << " rad/s; static slots only "
+            << static_only.transpose() << " rad/s\n";
+  EXPECT_LT(quiet.norm(), 2e-4);
+  EXPECT_GT(static_only.norm(), 5.0 * quiet.norm());
 }
 
 }  // namespace
