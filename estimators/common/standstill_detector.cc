@@ -145,16 +145,12 @@ void StandstillDetector::refresh(Timestamp t) {
     } else {
       // A robot still rolling to a stop: judged afresh against what follows. It stays "quiet"
       // (staticDuration keeps counting, for the gyro calibration), but not static yet.
-      ref_sum_f_.setZero();
-      ref_n_ = 0;
+      resetReference();
     }
   }
   const bool s = rawStatic(t);
   if (s && !static_now_) static_since_ = t;
-  if (!s) {
-    ref_sum_f_.setZero();
-    ref_n_ = 0;
-  }
+  if (!s) resetReference();
   static_now_ = s;
 }
 

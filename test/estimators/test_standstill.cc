@@ -17,16 +17,18 @@ namespace {
 using Vec3 = Eigen::Vector3d;
 using Verdict = StandstillDetector::RadarVerdict;
 
-// Feeds 200 Hz IMU from `imu(t)` and a 10 Hz radar verdict from `radar(t)` over [t0, t1).
+// Feeds 200 Hz IMU from `imu(t)` and a 10 Hz radar verdict from `radar(t)` over [t0, t1), and calls
+// `each(t)` after every sample.
 void feed(StandstillDetector& d, double t0, double t1,
           const std::function<std::pair<Vec3, Vec3>(double)>& imu,
-          const std::function<Verdict(double)>& radar) {
+          const std::function<Verdict(double)>& radar, const std::function<void(double)>& each = nullptr) {
   for (int k = static_cast<int>(std::lround(t0 * 200.0)); k < static_cast<int>(std::lround(t1 * 200.0));
        ++k) {
     const double t = k / 200.0;
     const auto [a, g] = imu(t);
     d.addImu(fromSeconds(t), a, g);
     if (k % 20 == 0 && radar) d.addRadar(fromSeconds(t), radar(t));
+    if (each) each(t);
   }
 }
 
@@ -167,8 +169,8 @@ TEST(Standstill, DurationRestartsAfterMotion) {
 // A robot creeping off: its acceleration rises smoothly to 0.1 m/s^2 over a second (a C2 ramp, as a
 // drive's speed controller starts), too gently for the std test, while static clutter removal leaves
 // the radar blind below a few cm/s (no verdict; the simulated rig sees the walls from ~0.07 m/s, 1.2 s
-// in). The specific force leaving the standstill's own mean by 0.04 m/s^2 ends the standstill 0.65 s
-// after the onset (measured), at 0.017 m/s, and the end holds through a steady acceleration that the
+// in). The specific force leaving the standstill's own mean by 0.04 m/s^2 ends the standstill 0.66 s
+// after the onset (measured), at 0.018 m/s, and the end holds through a steady acceleration that the
 // std test and a fresh mean would both pass. Without the test (accel_shift_max 0) the detector stays
 // static, and a filter holds zero velocity until the radar sees the robot: ~4 cm lost.
 TEST(Standstill, ACreepingStartEndsTheStandstillBeforeTheRadarSeesIt) {
@@ -185,30 +187,24 @@ TEST(Standstill, ACreepingStartEndsTheStandstillBeforeTheRadarSeesIt) {
     const double x = std::clamp(t_since_onset, 0.0, 1.0);
     return 0.1 * x * x * x * x * (2.5 + x * (-3.0 + x)) + 0.1 * std::max(0.0, t_since_onset - 1.0);
   };
+  const auto none = [](double) { return Verdict::kNone; };
   StandstillOptions o;
   StandstillDetector d(o);
+  const double onset = 3.0;
+  double t_end = -1.0, first_static_at_rest_missing = -1.0, first_static_while_held = -1.0;
+  feed(d, 0.0, 6.0, creep(onset), none, [&](double t) {
+    const bool st = d.isStatic(fromSeconds(t));
+    if (t > 2.0 && t < onset && !st && first_static_at_rest_missing < 0.0) first_static_at_rest_missing = t;
+    if (t > onset && t_end < 0.0 && !st) t_end = t;
+    if (t_end > 0.0 && t < t_end + o.accel_shift_hold_s - 0.01 && st && first_static_while_held < 0.0)
+      first_static_while_held = t;
+  });
+  EXPECT_LT(first_static_at_rest_missing, 0.0) << "not static at rest, t=" << first_static_at_rest_missing;
+  EXPECT_LT(first_static_while_held, 0.0) << "static while held, t=" << first_static_while_held;
   StandstillOptions off = o;
   off.accel_shift_max = 0.0;
   StandstillDetector blind(off);
-  const double onset = 3.0;
-  double t_end = -1.0;
-  for (int k = 0; k < 200 * 6; ++k) {
-    const double t = k / 200.0;
-    const auto [a, g] = creep(onset)(t);
-    d.addImu(fromSeconds(t), a, g);
-    blind.addImu(fromSeconds(t), a, g);
-    if (k % 20 == 0) {
-      d.addRadar(fromSeconds(t), Verdict::kNone);
-      blind.addRadar(fromSeconds(t), Verdict::kNone);
-    }
-    if (t > 2.0 && t < onset) {
-      ASSERT_TRUE(d.isStatic(fromSeconds(t))) << "at rest, t=" << t;
-    }
-    if (t > onset && t_end < 0.0 && !d.isStatic(fromSeconds(t))) t_end = t;
-    if (t_end > 0.0 && t < t_end + o.accel_shift_hold_s - 0.01) {
-      EXPECT_FALSE(d.isStatic(fromSeconds(t))) << "held, t=" << t;
-    }
-  }
+  feed(blind, 0.0, 6.0, creep(onset), none);  // the same samples: creep() reseeds its noise
   ASSERT_GT(t_end, onset);
   std::cout << "standstill ended " << t_end - onset << " s after the onset, at " << speed(t_end - onset)
             << " m/s\n";
@@ -234,14 +230,12 @@ TEST(Standstill, ARobotRollingToAStopStaysQuiet) {
   };
   StandstillDetector d{StandstillOptions{}};
   double first_quiet = -1.0, first_static = -1.0;
-  for (int k = 0; k < 200 * 5; ++k) {
-    const double t = k / 200.0;
-    const auto [a, g] = imu(t);
-    d.addImu(fromSeconds(t), a, g);
-    if (k % 20 == 0) d.addRadar(fromSeconds(t), t < 1.6 ? Verdict::kMoving : Verdict::kNone);
-    if (first_quiet < 0.0 && d.isQuiet(fromSeconds(t))) first_quiet = t;
-    if (first_static < 0.0 && d.isStatic(fromSeconds(t))) first_static = t;
-  }
+  feed(
+      d, 0.0, 5.0, imu, [](double t) { return t < 1.6 ? Verdict::kMoving : Verdict::kNone; },
+      [&](double t) {
+        if (first_quiet < 0.0 && d.isQuiet(fromSeconds(t))) first_quiet = t;
+        if (first_static < 0.0 && d.isStatic(fromSeconds(t))) first_static = t;
+      });
   std::cout << "quiet from " << first_quiet << " s, static from " << first_static << " s (stop at " << t_stop
             << " s)\n";
   ASSERT_GT(first_quiet, 0.0);
@@ -270,15 +264,13 @@ TEST(Standstill, ASlowlyTiltedRigStaysStatic) {
   };
   StandstillDetector d{StandstillOptions{}};
   d.setGyroBias(b_g, true);
-  for (int k = 0; k < 200 * 7; ++k) {
-    const double t = k / 200.0;
-    const auto [a, g] = imu(t);
-    d.addImu(fromSeconds(t), a, g);
-    if (k % 20 == 0) d.addRadar(fromSeconds(t), Verdict::kNone);
-    if (t > 1.0) {
-      ASSERT_TRUE(d.isStatic(fromSeconds(t))) << "t=" << t;
-    }
-  }
+  double first_not_static = -1.0;
+  feed(
+      d, 0.0, 7.0, imu, [](double) { return Verdict::kNone; },
+      [&](double t) {
+        if (t > 1.0 && first_not_static < 0.0 && !d.isStatic(fromSeconds(t))) first_not_static = t;
+      });
+  EXPECT_LT(first_not_static, 0.0) << "not static at t=" << first_not_static;
 }
 
 TEST(Standstill, OptionsValidation) {

@@ -84,6 +84,13 @@ const RadarSetup* findSetup(const RunConfig& config, const std::string& topic) {
   return nullptr;
 }
 
+/// A radar topic's frame: the config's, else its messages' frame_id ("" when neither says).
+std::string radarFrame(const RadarSetup* setup, const BagInventory& inventory, const std::string& topic) {
+  if (setup && !setup->frame_id.empty()) return setup->frame_id;
+  const BagTopicInfo* info = inventory.find(topic);
+  return info ? info->frame_id : "";
+}
+
 /// Where `default_body` appears nowhere in /tf_static (or the /tf fallback): the one frame that is
 /// a parent but never a child there and links to every sensor frame (a tree rooted at
 /// base_footprint or body instead of base_link). nullopt when the default is there, there are no
@@ -258,10 +265,7 @@ ResolvedRun resolveRun(const RunConfig& requested, const BagInventory& inventory
     std::vector<std::string> sensor_frames;
     if (!imu_frame.empty()) sensor_frames.push_back(imu_frame);
     for (const RadarTopicConfig& topic : out.input.radars) {
-      const RadarSetup* setup = findSetup(config, topic.topic);
-      const BagTopicInfo* info = inventory.find(topic.topic);
-      const std::string frame =
-          setup && !setup->frame_id.empty() ? setup->frame_id : (info ? info->frame_id : "");
+      const std::string frame = radarFrame(findSetup(config, topic.topic), inventory, topic.topic);
       if (!frame.empty()) sensor_frames.push_back(frame);
     }
     if (std::optional<std::string> root = sensorTreeRoot(inventory, config.body_frame, sensor_frames)) {
@@ -314,8 +318,7 @@ ResolvedRun resolveRun(const RunConfig& requested, const BagInventory& inventory
     RadarExtrinsic radar;
     radar.topic = topic.topic;
     radar.name = setup && !setup->name.empty() ? setup->name : topic.topic;
-    const BagTopicInfo* info = inventory.find(topic.topic);
-    radar.frame_id = setup && !setup->frame_id.empty() ? setup->frame_id : (info ? info->frame_id : "");
+    radar.frame_id = radarFrame(setup, inventory, topic.topic);
     radar.filter = setup && setup->filter ? *setup->filter : config.radar_filter;
     radar.time_offset = fromSeconds(setup ? setup->time_offset_s : 0.0);
     bool from_tf = false;

@@ -88,6 +88,10 @@ class StandstillDetector {
   };
   bool judged() const;
   bool rawStatic(Timestamp t) const;
+  void resetReference() {
+    ref_sum_f_.setZero();
+    ref_n_ = 0;
+  }
   StandstillOptions options_;
   std::deque<Sample> window_;
   Eigen::Vector3d sum_a_ = Eigen::Vector3d::Zero(), sum_a2_ = Eigen::Vector3d::Zero();
