@@ -9,7 +9,7 @@
 input:
   imu_topic: /sensor_platform/imu
   ground_truth_topic: ""
-  pressure_topic: /sensor_platform/baro   # sensor_msgs/FluidPressure, ~51 Hz (fused by ekf-rio)
+  pressure_topic: /sensor_platform/baro   # sensor_msgs/FluidPressure, ~51 Hz (mrio-ekf, mrio-window, ekf-rio)
 body_frame: base_link
 imu:
   frame_id: base_link   # the IMU defines the body frame on this rig

@@ -1,6 +1,6 @@
 // `mrio sim --scenario NAME --imu PROFILE [--radars N|list] [--radar-model FILE] [--seed S] [--duration-scale
 // X]
-//           --out FILE.bag`
+//           [--baro] --out FILE.bag`
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
@@ -20,7 +20,8 @@ void registerSimCommand(CLI::App& app) {
                 radar_model, out;
     std::uint64_t seed = 1;
     double duration_scale = 1.0;
-    bool noise_free = false, no_people = false, no_ghosts = false, quiet = false;
+    bool noise_free = false, no_people = false, no_ghosts = false, baro = false, quiet = false;
+    double baro_noise = sim::SimBaroOptions{}.noise_m;
     int threads = 0;
   };
   auto args = std::make_shared<Args>();
@@ -52,6 +53,12 @@ void registerSimCommand(CLI::App& app) {
                 "exact sensors: no noise, bias, quantisation or AHRS error");
   cmd->add_flag("--no-people", args->no_people, "no pedestrians");
   cmd->add_flag("--no-ghosts", args->no_ghosts, "no multipath or mirror ghosts");
+  cmd->add_flag("--baro", args->baro,
+                "also write a barometer (sensor_msgs/FluidPressure on /baro, 50 Hz; run with "
+                "input.pressure_topic: /baro to fuse it)");
+  cmd->add_option("--baro-noise", args->baro_noise, "[m] the barometer's white height noise per reading")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--threads", args->threads, "radar threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--quiet,-q", args->quiet, "print nothing on success");
   cmd->callback([args]() {
@@ -64,6 +71,8 @@ void registerSimCommand(CLI::App& app) {
     o.people = !args->no_people;
     o.ghosts = !args->no_ghosts;
     o.threads = args->threads;
+    o.baro.enabled = args->baro;
+    o.baro.noise_m = args->baro_noise;
     if (!args->radar_model.empty()) o.radar = sim::loadRadarModel(args->radar_model);
     std::string imu_path;
     o.imu = sim::loadNamedImuProfile(args->imu, &imu_path);
@@ -88,6 +97,9 @@ void registerSimCommand(CLI::App& app) {
           s.by_kind[2], s.by_kind[3]);
     }
     const sim::PointStats still = sim::pointStats(r, -1, 0.0, r.scenario.motion_start - 0.2);
+    if (!r.pressure.empty())
+      fmt::print("  barometer: {} readings on {} ({:g} m noise)\n", r.pressure.size(), o.baro.topic,
+                 o.baro.noise_m);
     fmt::print("  standing still at the start: {:.2f} points/frame\n", still.mean);
     fmt::print("  wrote {}, {}, {} in {:.2f} s (simulation {:.2f} s)\n", paths.bag, paths.tum, paths.json,
                wall, r.generation_s);

@@ -380,8 +380,14 @@ BagInputConfig resolveInput(const BagInventory& inventory, BagInputConfig config
     }
   }
 
-  if (!config.pressure_topic.empty())
+  if (!config.pressure_topic.empty()) {
     requireTopic(inventory, config.pressure_topic, {kFluidPressureType}, "pressure");
+  } else {
+    // Not fused unless asked for (a barometer in a ventilated mine can do harm), but said.
+    for (const BagTopicInfo* t : topicsOfType(inventory, {kFluidPressureType}))
+      note(fmt::format("barometer: {} ({} messages) not used; set input.pressure_topic: {} to fuse it",
+                       t->topic, t->message_count, t->topic));
+  }
 
   if (!inventory.tf_fallback.empty()) {
     std::vector<std::string> pairs;

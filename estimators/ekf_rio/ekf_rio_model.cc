@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "mrio/core/so3.h"
+#include "mrio/estimators/common/barometer.h"
 
 namespace mrio {
 
@@ -43,10 +44,8 @@ RioRadarJacobian radarVelocityJacobian(const RioCloneState& x, const Pose3& T_br
 // ---- barometer -------------------------------------------------------------------------------
 
 double baroNegativeHeight(double pressure_pa) {
-  // The published constants: standard gravity, molar mass of dry air, the gas constant and the
-  // sea-level temperature and pressure of the standard atmosphere (isothermal barometric formula).
-  constexpr double g_0 = 9.80665, M = 0.0289644, R = 8.3144598, T_0 = 288.15, P_0 = 101320.0;
-  return R * T_0 / (g_0 * M) * std::log(pressure_pa / P_0);
+  // The published sea-level pressure (the constants are the standard atmosphere's; barometer.h).
+  return -pressureHeight(pressure_pa, 101320.0);
 }
 
 double predictBaroNegativeHeight(const Eigen::Vector3d& p_w, double b_alt) { return b_alt - p_w.z(); }

@@ -45,6 +45,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.section("stage1", [&](OptionsVisitor& s) { visitOptions(s, o.stage1); });
   v.section("stage2", [&](OptionsVisitor& s) { visitOptions(s, o.stage2); });
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
+  v.section("baro", [&](OptionsVisitor& s) { visitOptions(s, o.baro); });
   v.field("slot_window_s", o.slot_window_s);
   v.choice("heading_source", o.heading_source, {"gyro", "ahrs"});
   v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
@@ -61,8 +62,8 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
 }
 
 std::string MrioEkfOptions::validate() const {
-  for (const std::string& e :
-       {ego_velocity.validate(), stage1.validate(), stage2.validate(), standstill.validate()})
+  for (const std::string& e : {ego_velocity.validate(), stage1.validate(), stage2.validate(),
+                               standstill.validate(), baro.validate()})
     if (!e.empty()) return e;
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
@@ -88,7 +89,8 @@ MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
       mode_3d_(options.stage2.mode == "3d"),
       slots_(options.slot_window_s, static_cast<int>(rig.radars.size())),
       rate_slots_(options.standstill_rate_settle_s, options.standstill_rate_lookahead_s),
-      missing_scans_(options.missing_scans_after_periods, static_cast<int>(rig.radars.size())) {
+      missing_scans_(options.missing_scans_after_periods, static_cast<int>(rig.radars.size())),
+      baro_(options.baro) {
   if (rig.radars.empty()) throw std::invalid_argument("mrio-ekf: the rig has no radar");
 }
 
@@ -178,8 +180,57 @@ void MrioEkf::addRadarScan(const RadarScan& scan) {
   if (slots_.dueAt(scan.t)) processSlot();
 }
 
+void MrioEkf::addPressure(const PressureSample& pressure) {
+  stats_.count("baro/readings");
+  if (!baro_.enabled()) return;
+  if (!baro_.add(pressure)) stats_.count("baro/invalid_dropped");
+}
+
+void MrioEkf::applyBarometer() {
+  const bool referenced = baro_.referenced();
+  const std::optional<BaroHeight> h = baro_.take(t_filter_, mode_3d_ ? stage2_3d_.p_w().z() : z_2d_);
+  if (!referenced && baro_.referenced()) stage2_3d_.startBarometer(baro_.referenceSigma());
+  if (!h) return;
+  if (!mode_3d_) {
+    stats_.count("baro/unused_in_2d");
+    return;
+  }
+  if (!stage2_3d_.updateHeight(h->z, h->sigma * h->sigma, options_.baro.gate_chi2)) {
+    stats_.count("baro/gated");
+    return;
+  }
+  stats_.count("baro/updates");
+  if (record_slots_ && !slot_records_.empty()) {
+    slot_records_.back().baro_z = h->z;
+    slot_records_.back().baro_sigma = h->sigma;
+  }
+}
+
+void MrioEkf::recordBarometer() {
+  if (!record_slots_ || slot_records_.empty() || !mode_3d_ || !baro_.referenced()) return;
+  SlotRecord& rec = slot_records_.back();
+  rec.baro_started = true;
+  rec.baro_offset = stage2_3d_.baroOffset();
+  rec.baro_reference_sigma = baro_.referenceSigma();
+}
+
 void MrioEkf::finish() {
   if (!slots_.empty()) processSlot();
+  if (stats_.counter("baro/readings") > 0) {
+    std::ostringstream note;
+    if (!baro_.enabled()) {
+      note << "barometer: " << stats_.counter("baro/readings") << " readings, not used (baro.enabled false)";
+    } else if (!mode_3d_) {
+      note << "barometer: not fused with stage2.mode 2d (its height is integrated outside the filter)";
+    } else {
+      note << "barometer: " << stats_.counter("baro/updates") << " slot heights taken, "
+           << stats_.counter("baro/gated") << " gated, from " << stats_.counter("baro/readings")
+           << " readings; reference from " << baro_.referenceReadings() << " readings at initialisation";
+      if (stats_.counter("baro/invalid_dropped") > 0)
+        note << "; " << stats_.counter("baro/invalid_dropped") << " invalid readings dropped";
+    }
+    notes_.push_back(note.str());
+  }
   if (initialized() && !heading_note_added_) {
     notes_.push_back(headingBudgetNote());
     heading_note_added_ = true;
@@ -372,6 +423,10 @@ void MrioEkf::processSlot() {
     }
     stats_.count(accepted ? "stage2/velocity_updates" : "stage2/velocity_gated");
   }
+  if (baro_.enabled()) {
+    applyBarometer();
+    recordBarometer();
+  }
   // Gravity removal with the IMU's own orientation when it has one (roll/pitch only).
   if (options_.ahrs_tilt_sigma > 0.0 && last_imu_ && last_imu_->has_orientation) {
     stage1_.updateTilt(last_imu_->q_wb, options_.ahrs_tilt_sigma);
@@ -456,6 +511,8 @@ void MrioEkf::initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Ei
   stage2_2d_.initialize(0.0, 0.0, v_b.x(), yawOf(q_wb), sv);
   if (last_imu_ && last_imu_->has_orientation) ahrs_yaw_offset_ = yawOf(last_imu_->q_wb) - yawOf(q_wb);
   t_filter_ = t;
+  // The odometry origin is at height 0.
+  if (baro_.enabled() && baro_.setReference(t, 0.0)) stage2_3d_.startBarometer(baro_.referenceSigma());
   notes_.push_back(how);
   stats_.count("init/time_ns", t);
 }

@@ -13,6 +13,7 @@ void visitOptions(OptionsVisitor& v, Stage2Options& o) {
   v.field("position_noise", o.position_noise);
   v.field("yaw_update_sigma", o.yaw_update_sigma);
   v.field("zero_velocity_sigma", o.zero_velocity_sigma);
+  v.field("baro_offset_walk", o.baro_offset_walk);
   v.field("velocity_gate_chi2", o.velocity_gate_chi2);
   v.field("max_gated_in_row", o.max_gated_in_row);
 }
@@ -22,6 +23,7 @@ std::string Stage2Options::validate() const {
   if (!(accel_noise > 0.0 && gyro_noise > 0.0 && position_noise > 0.0 && yaw_update_sigma > 0.0 &&
         zero_velocity_sigma > 0.0))
     return "stage2: every noise and sigma must be > 0";
+  if (!(baro_offset_walk >= 0.0)) return "stage2.baro_offset_walk must be >= 0";
   return "";
 }
 
@@ -90,27 +92,51 @@ void PoseEkf2d::updateYaw(double yaw, double variance) {
   update(H, wrapAngle(yaw - x_(3)), variance);
 }
 
-// ---- 3D: [p_w, v_b] ----
+// ---- 3D: [p_w, v_b, b_h] ----
 
 void PoseEkf3d::initialize(const Vec3& p_w, const Vec3& v_b, double sigma_v) {
-  x_ << p_w, v_b;
+  x_.setZero();
+  x_ << p_w, v_b, 0.0;
   P_.setZero();
   P_.block<3, 3>(0, 0).diagonal().setConstant(1e-8);
   P_.block<3, 3>(3, 3).diagonal().setConstant(sigma_v * sigma_v);
+  P_(6, 6) = 1.0;  // unused until startBarometer
+  baro_started_ = false;
+}
+
+void PoseEkf3d::startBarometer(double sigma) {
+  x_(6) = 0.0;
+  P_.row(6).setZero();
+  P_.col(6).setZero();
+  P_(6, 6) = sigma * sigma;
+  baro_started_ = true;
 }
 
 void PoseEkf3d::propagate(const Vec3& accel_b, const Vec3& omega_b, const Mat3& R_wb, double dt) {
   if (!(dt > 0.0)) return;
-  const Vec3 v = x_.tail<3>();
-  Mat6 F = Mat6::Identity();
+  const Vec3 v = x_.segment<3>(3);
+  Mat F = Mat::Identity();
   F.block<3, 3>(0, 3) = R_wb * dt;
   F.block<3, 3>(3, 3) = Mat3::Identity() - skew(omega_b) * dt;
-  Mat6 Q = Mat6::Zero();
+  Mat Q = Mat::Zero();
   Q.block<3, 3>(0, 0).diagonal().setConstant(options_.position_noise * options_.position_noise * dt);
   Q.block<3, 3>(3, 3).diagonal().setConstant(options_.accel_noise * options_.accel_noise * dt);
+  if (baro_started_) Q(6, 6) = options_.baro_offset_walk * options_.baro_offset_walk * dt;
   x_.head<3>() += R_wb * v * dt;
-  x_.tail<3>() += (accel_b - omega_b.cross(v)) * dt;
+  x_.segment<3>(3) += (accel_b - omega_b.cross(v)) * dt;
+  R_wb_ = R_wb;
   P_ = F * P_ * F.transpose() + Q;
+}
+
+template <int M>
+void PoseEkf3d::update(const Eigen::Matrix<double, M, kDim>& H, const Eigen::Matrix<double, M, 1>& innovation,
+                       const Eigen::Matrix<double, M, M>& R) {
+  const Eigen::Matrix<double, M, M> S = H * P_ * H.transpose() + R;
+  const Eigen::Matrix<double, kDim, M> K = P_ * H.transpose() * S.inverse();
+  const Mat I_KH = Mat::Identity() - K * H;
+  P_ = I_KH * P_ * I_KH.transpose() + K * R * K.transpose();
+  P_ = 0.5 * (P_ + P_.transpose());
+  x_ += K * innovation;
 }
 
 bool PoseEkf3d::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement) {
@@ -126,19 +152,40 @@ bool PoseEkf3d::updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v
 }
 
 void PoseEkf3d::applyVelocity(const Vec3& innovation, const Mat3& R) {
-  Eigen::Matrix<double, 3, 6> H = Eigen::Matrix<double, 3, 6>::Zero();
+  Eigen::Matrix<double, 3, kDim> H = Eigen::Matrix<double, 3, kDim>::Zero();
   H.block<3, 3>(0, 3).setIdentity();
-  const Mat3 S = P_.block<3, 3>(3, 3) + R;
-  const Eigen::Matrix<double, 6, 3> K = P_ * H.transpose() * S.inverse();
-  const Mat6 I_KH = Mat6::Identity() - K * H;
-  P_ = I_KH * P_ * I_KH.transpose() + K * R * K.transpose();
+  update<3>(H, innovation, R);
+}
+
+bool PoseEkf3d::updateHeight(double z, double variance, double gate_chi2) {
+  Eigen::Matrix<double, 1, kDim> H = Eigen::Matrix<double, 1, kDim>::Zero();
+  H(2) = 1.0;
+  if (baro_started_) H(6) = 1.0;
+  const double innovation = z - (H * x_)(0);
+  const double S = (H * P_ * H.transpose())(0, 0) + variance;
+  if (gate_chi2 > 0.0 && innovation * innovation / S > gate_chi2 &&
+      !height_gate_.forceRejected(Eigen::Matrix<double, 1, 1>(z), Eigen::Matrix<double, 1, 1>(variance),
+                                  options_.max_gated_in_row, gate_chi2))
+    return false;
+  height_gate_.accepted();
+  // The height corrects the height, the vertical velocity and the offset only. The optimal gain
+  // would also move the horizontal velocity through its correlation with the height on a slope, but
+  // that correlation rests on Stage I's attitude, which this filter takes as exact: a tilt error
+  // would turn every height correction into a speed error. Any gain keeps the Joseph form consistent.
+  Vec K = P_ * H.transpose() / S;
+  K(0) = K(1) = 0.0;
+  const Vec3 up_b = R_wb_.transpose() * Vec3::UnitZ();
+  K.segment<3>(3) = up_b * up_b.dot(K.segment<3>(3));
+  const Mat I_KH = Mat::Identity() - K * H;
+  P_ = I_KH * P_ * I_KH.transpose() + K * variance * K.transpose();
   P_ = 0.5 * (P_ + P_.transpose());
   x_ += K * innovation;
+  return true;
 }
 
 void PoseEkf3d::updateZeroVelocity() {
   // A standstill is never gated out.
-  applyVelocity(-x_.tail<3>(),
+  applyVelocity(-x_.segment<3>(3),
                 Mat3::Identity() * options_.zero_velocity_sigma * options_.zero_velocity_sigma);
 }
 

@@ -332,6 +332,25 @@ bool GravityDirectionFactor::Evaluate(double const* const* parameters, double* r
   return true;
 }
 
+bool HeightFactor::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  residuals[0] = (posePos(parameters[0]).z() + parameters[1][0] - z_) * inv_sigma_;
+  if (jacobians && jacobians[0]) {
+    TangentJacobian<1> J = TangentJacobian<1>::Zero();
+    J(0, 5) = inv_sigma_;  // tangent [dtheta, dp]: p_w.z
+    liftPoseJacobian(J, parameters[0], jacobians[0]);
+  }
+  if (jacobians && jacobians[1]) jacobians[1][0] = inv_sigma_;
+  return true;
+}
+
+bool ScalarWalkFactor::Evaluate(double const* const* parameters, double* residuals,
+                                double** jacobians) const {
+  residuals[0] = (parameters[1][0] - parameters[0][0]) * inv_sigma_;
+  if (jacobians && jacobians[0]) jacobians[0][0] = -inv_sigma_;
+  if (jacobians && jacobians[1]) jacobians[1][0] = inv_sigma_;
+  return true;
+}
+
 bool BodyVelocityFactor::Evaluate(double const* const* parameters, double* residuals,
                                   double** jacobians) const {
   const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();

@@ -18,7 +18,7 @@ using CostList = std::vector<std::unique_ptr<ceres::CostFunction>>;
 using BlockList = std::vector<std::vector<int>>;
 
 // Block indices of a slot's own factors (the marginalisation puts the next slot's after them).
-constexpr int kPose = 0, kSpeedBias = 1, kRate = 2;
+constexpr int kPose = 0, kSpeedBias = 1, kRate = 2, kBaro = 3;
 
 // The per-solve gauge (gauge: oldest_slot) holds what nothing observes; stiff compared with any
 // measurement in the window.
@@ -40,6 +40,18 @@ std::unique_ptr<LinearPriorFactor> ratePrior(const WindowOptions& o) {
                                              Eigen::VectorXd::Zero(3), std::vector<bool>{false},
                                              std::vector<std::vector<double>>{{0.0, 0.0, 0.0}});
 }
+
+// A 1-d prior r = (x - x0) / sigma (the barometer offset's start).
+std::unique_ptr<LinearPriorFactor> scalarPrior(double x0, double sigma) {
+  return std::make_unique<LinearPriorFactor>(Eigen::MatrixXd::Constant(1, 1, 1.0 / sigma),
+                                             Eigen::VectorXd::Zero(1), std::vector<bool>{false},
+                                             std::vector<std::vector<double>>{{x0}});
+}
+// [m] the barometer offset's prior when the oldest slot carries it without the run's prior (a
+// failed marginalisation): weak, only so nothing is left free.
+constexpr double kBaroFallbackSigma = 1.0;
+// [m] floor of the offset's start prior.
+constexpr double kBaroStartSigmaMin = 1e-3;
 
 RowLoss lossOf(const WindowOptions& o) {
   RowLoss l;
@@ -77,6 +89,12 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
   Eigen::Map<Vec3>{s.speed_bias.data() + 3} = g.accel_bias;
   Eigen::Map<Vec3>{s.speed_bias.data() + 6} = g.gyro_bias;
   if (!slots_.empty()) s.accel_bias_rate = slots_.back().accel_bias_rate;
+  s.has_baro = input.baro_started;
+  if (s.has_baro) {
+    const bool continues = !slots_.empty() && slots_.back().has_baro;
+    s.baro_offset[0] = continues ? slots_.back().baro_offset[0] : input.baro_offset;
+    s.baro_first = !continues;
+  }
 
   if (slots_.empty()) {
     s.first = true;
@@ -168,6 +186,10 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     add(std::make_unique<GravityDirectionFactor>(s.in.ahrs_q_wb->conjugate() * Vec3::UnitZ(),
                                                  options_.ahrs_tilt_sigma),
         {kPose});
+  if (s.has_baro && s.in.baro_sigma > 0.0)
+    add(std::make_unique<HeightFactor>(s.in.baro_z, s.in.baro_sigma), {kPose, kBaro});
+  if (s.baro_first)
+    add(scalarPrior(s.in.baro_offset, std::max(s.in.baro_reference_sigma, kBaroStartSigmaMin)), {kBaro});
   if (s.in.silent_sigma > 0.0 && !s.in.is_static)
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / s.in.silent_sigma),
         {kPose, kSpeedBias});
@@ -213,12 +235,38 @@ void SlidingWindow::reintegrateIfNeeded(Slot& s) {
   }
 }
 
-void SlidingWindow::betweenFactors(std::size_t k, CostList* costs) const {
+void SlidingWindow::betweenFactors(std::size_t k, CostList* costs,
+                                   std::vector<std::vector<BlockRef>>* blocks) const {
   const Slot& s = slots_[k];
+  const Slot& n = slots_[k + 1];
   costs->push_back(std::make_unique<ImuFactor>(*s.imu_to_next, !hasRate()));
-  if (hasRate())
+  blocks->push_back({{0, kPose}, {0, kSpeedBias}, {1, kPose}, {1, kSpeedBias}});
+  if (hasRate()) {
     costs->push_back(std::make_unique<AccelBiasRateFactor>(s.imu_to_next->dt(), noise_.accel_bias_walk,
                                                            options_.accel_bias_rate_walk));
+    blocks->push_back({{0, kSpeedBias}, {0, kRate}, {1, kSpeedBias}, {1, kRate}});
+  }
+  const double walk = options_.front_end.stage2.baro_offset_walk;
+  if (s.has_baro && n.has_baro && walk > 0.0) {
+    costs->push_back(std::make_unique<ScalarWalkFactor>(s.imu_to_next->dt(), walk));
+    blocks->push_back({{0, kBaro}, {1, kBaro}});
+  }
+}
+
+std::vector<MarginalBlock> SlidingWindow::blocksOf(Slot& s) const {
+  std::vector<MarginalBlock> b = {{s.pose.data(), kPoseSize, true},
+                                  {s.speed_bias.data(), kSpeedBiasSize, false}};
+  if (hasRate()) b.push_back({s.accel_bias_rate.data(), 3, false});
+  if (s.has_baro) b.push_back({s.baro_offset.data(), 1, false});
+  return b;
+}
+
+std::array<int, 4> SlidingWindow::kindPositions(const Slot& s, int offset) const {
+  std::array<int, 4> pos = {offset, offset + 1, -1, -1};
+  int next = offset + 2;
+  if (hasRate()) pos[kRate] = next++;
+  if (s.has_baro) pos[kBaro] = next;
+  return pos;
 }
 
 void SlidingWindow::solve() {
@@ -236,6 +284,7 @@ void SlidingWindow::solve() {
     problem.AddParameterBlock(s.pose.data(), kPoseSize, &pose_manifold_);
     problem.AddParameterBlock(s.speed_bias.data(), kSpeedBiasSize);
     if (hasRate()) problem.AddParameterBlock(s.accel_bias_rate.data(), 3);
+    if (s.has_baro) problem.AddParameterBlock(s.baro_offset.data(), 1);
   }
   CostList costs;
   const auto addResidual = [&](std::unique_ptr<ceres::CostFunction> c, std::vector<double*> params) {
@@ -244,8 +293,8 @@ void SlidingWindow::solve() {
   };
   Slot& oldest = slots_.front();
   if (prior_) {
-    std::vector<double*> kept = {oldest.pose.data(), oldest.speed_bias.data()};
-    if (hasRate()) kept.push_back(oldest.accel_bias_rate.data());
+    std::vector<double*> kept;
+    for (const MarginalBlock& b : blocksOf(oldest)) kept.push_back(const_cast<double*>(b.values));
     addResidual(prior_->makeFactor(), kept);
   }
   // Without the anchor's prior (a failed marginalisation dropped it) the oldest slot holds the gauge,
@@ -255,9 +304,11 @@ void SlidingWindow::solve() {
                 {oldest.pose.data()});
   if (hasRate() && !prior_ && !oldest.first)
     addResidual(ratePrior(options_), {oldest.accel_bias_rate.data()});
+  if (oldest.has_baro && !prior_ && !oldest.baro_first)
+    addResidual(scalarPrior(oldest.baro_offset[0], kBaroFallbackSigma), {oldest.baro_offset.data()});
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     Slot& s = slots_[k];
-    double* own[] = {s.pose.data(), s.speed_bias.data(), s.accel_bias_rate.data()};
+    double* own[] = {s.pose.data(), s.speed_bias.data(), s.accel_bias_rate.data(), s.baro_offset.data()};
     CostList unary;
     BlockList blocks;
     unaryFactors(k, &unary, &blocks);
@@ -268,13 +319,15 @@ void SlidingWindow::solve() {
     }
     if (s.imu_to_next && k + 1 < slots_.size()) {
       Slot& n = slots_[k + 1];
+      double* next[] = {n.pose.data(), n.speed_bias.data(), n.accel_bias_rate.data(), n.baro_offset.data()};
       CostList between;
-      betweenFactors(k, &between);
-      addResidual(std::move(between[0]),
-                  {s.pose.data(), s.speed_bias.data(), n.pose.data(), n.speed_bias.data()});
-      if (hasRate())
-        addResidual(std::move(between[1]), {s.speed_bias.data(), s.accel_bias_rate.data(),
-                                            n.speed_bias.data(), n.accel_bias_rate.data()});
+      std::vector<std::vector<BlockRef>> refs;
+      betweenFactors(k, &between, &refs);
+      for (std::size_t f = 0; f < between.size(); ++f) {
+        std::vector<double*> params;
+        for (const BlockRef& b : refs[f]) params.push_back(b.slot == 0 ? own[b.kind] : next[b.kind]);
+        addResidual(std::move(between[f]), params);
+      }
     }
   }
 
@@ -306,26 +359,33 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
   Slot& s = slots_[0];
   Slot& n = slots_[1];
   // The oldest slot's blocks first (they are removed), then the next slot's (they keep the prior).
-  std::vector<MarginalBlock> blocks = {{s.pose.data(), kPoseSize, true},
-                                       {s.speed_bias.data(), kSpeedBiasSize, false}};
-  if (hasRate()) blocks.push_back({s.accel_bias_rate.data(), 3, false});
+  std::vector<MarginalBlock> blocks = blocksOf(s);
   const int removed = static_cast<int>(blocks.size());
-  const int next_pose = removed, next_speed_bias = removed + 1, next_rate = removed + 2;
-  blocks.push_back({n.pose.data(), kPoseSize, true});
-  blocks.push_back({n.speed_bias.data(), kSpeedBiasSize, false});
-  if (hasRate()) blocks.push_back({n.accel_bias_rate.data(), 3, false});
+  for (const MarginalBlock& b : blocksOf(n)) blocks.push_back(b);
+  const std::array<int, 4> own = kindPositions(s, 0), next = kindPositions(n, removed);
+  const auto remap = [&](const std::vector<int>& kinds) {
+    std::vector<int> out;
+    for (int k : kinds) out.push_back(own[static_cast<std::size_t>(k)]);
+    return out;
+  };
   CostList costs;
-  BlockList cost_blocks;
-  unaryFactors(0, &costs, &cost_blocks);
+  BlockList cost_blocks, unary_kinds;
+  unaryFactors(0, &costs, &unary_kinds);
+  for (const std::vector<int>& kinds : unary_kinds) cost_blocks.push_back(remap(kinds));
   if (prior_) {
     costs.push_back(prior_->makeFactor());
-    cost_blocks.push_back(hasRate() ? std::vector<int>{kPose, kSpeedBias, kRate}
-                                    : std::vector<int>{kPose, kSpeedBias});
+    std::vector<int> all(static_cast<std::size_t>(removed));
+    for (int i = 0; i < removed; ++i) all[static_cast<std::size_t>(i)] = i;
+    cost_blocks.push_back(all);
   }
   if (s.imu_to_next) {
-    betweenFactors(0, &costs);
-    cost_blocks.push_back({kPose, kSpeedBias, next_pose, next_speed_bias});
-    if (hasRate()) cost_blocks.push_back({kSpeedBias, kRate, next_speed_bias, next_rate});
+    std::vector<std::vector<BlockRef>> refs;
+    betweenFactors(0, &costs, &refs);
+    for (const std::vector<BlockRef>& r : refs) {
+      std::vector<int> idx;
+      for (const BlockRef& b : r) idx.push_back((b.slot == 0 ? own : next)[static_cast<std::size_t>(b.kind)]);
+      cost_blocks.push_back(idx);
+    }
   }
   std::vector<MarginalTerm> terms;
   for (std::size_t k = 0; k < costs.size(); ++k) terms.push_back({costs[k].get(), cost_blocks[k]});

@@ -171,6 +171,54 @@ TEST(Stage2, PoseEkf2dYawUpdateWrapsAroundPi) {
 
 // Gates: a wild velocity is rejected, a run of max_gated_in_row rejections hands control back, and the
 // zero-velocity update is never gated.
+// A radar that reads 0.05 m/s upwards too much (a 3 deg pitch error of its mount at 1 m/s, about
+// what the shared real bag shows) walks the height 3 m in 60 s. A barometer at 10 Hz (0.2 m per slot,
+// white) holds it; the filter settles where the two pull equally (the radar is trusted to 0.03 m/s):
+// measured 0.33 m at the end, a few readings gated on the way (23 of 600). 0.5 m leaves margin, while
+// a sign error in the update (or none) ends metres off.
+// The level rig does not couple height into x.
+TEST(Stage2, PoseEkf3dBarometerHoldsTheHeightAgainstABiasedRadar) {
+  int gated = 0;
+  const auto run = [&gated](bool baro) {
+    PoseEkf3d ekf{Stage2Options{}};
+    const Vec3 v_b(1.0, 0.0, 0.0), radar_bias(0.0, 0.0, 0.05);
+    ekf.initialize(Vec3::Zero(), v_b, 0.05);
+    std::mt19937 rng(5);
+    std::normal_distribution<double> baro_noise(0.0, 0.2);
+    for (int k = 1; k <= 12000; ++k) {
+      ekf.propagate(Vec3::Zero(), Vec3::Zero(), Mat3::Identity(), kDt);
+      if (k % 20 != 0) continue;
+      ekf.updateBodyVelocity(v_b + radar_bias, Mat3::Identity() * 1e-3, ekf.v_b());
+      if (baro && !ekf.updateHeight(baro_noise(rng), 0.2 * 0.2, 10.83)) ++gated;
+    }
+    return ekf;
+  };
+  const PoseEkf3d with = run(true), without = run(false);
+  std::cout << "height after 60 s with a 0.05 m/s radar bias: barometer " << with.p_w().z() << " m, none "
+            << without.p_w().z() << " m; " << gated << " of 600 barometer updates gated\n";
+  EXPECT_GT(without.p_w().z(), 2.5);
+  EXPECT_LT(std::abs(with.p_w().z()), 0.5);
+  EXPECT_NEAR(with.p_w().x(), 60.0, 1e-6);
+}
+
+// The height gate: a reading 20 m off (a door slamming in a ventilated tunnel) is refused; a run of
+// max_gated_in_row refusals that agree with each other means the filter is off and the next is taken.
+// 10 s without a velocity update first, so the height is uncertain to ~1 m and an update moves it.
+TEST(Stage2, BarometerGateAndRecovery) {
+  Stage2Options o;
+  PoseEkf3d ekf(o);
+  ekf.initialize(Vec3::Zero(), Vec3::Zero(), 0.05);
+  for (int k = 0; k < 2000; ++k) ekf.propagate(Vec3::Zero(), Vec3::Zero(), Mat3::Identity(), kDt);
+  ASSERT_GT(ekf.covariance()(2, 2), 0.25);
+  for (int i = 0; i < o.max_gated_in_row; ++i) EXPECT_FALSE(ekf.updateHeight(20.0, 0.04, 10.83));
+  EXPECT_EQ(ekf.p_w().z(), 0.0);
+  EXPECT_TRUE(ekf.updateHeight(20.0, 0.04, 10.83));
+  EXPECT_GT(ekf.p_w().z(), 10.0);
+  PoseEkf3d ungated(o);
+  ungated.initialize(Vec3::Zero(), Vec3::Zero(), 0.05);
+  EXPECT_TRUE(ungated.updateHeight(20.0, 0.04, 0.0));  // gate off
+}
+
 TEST(Stage2, VelocityGatesAndRecovery) {
   Stage2Options o;
   PoseEkf3d e3(o);

@@ -311,7 +311,32 @@ TEST(UnaryFactors, JacobiansMatch) {
     const Block anchor = test::randomPose(rng);
     const GaugeFactor gauge(anchor.x.data(), 0.1, 0.1);
     EXPECT_LT(test::jacobianError(gauge, {pose}), kJacobianTol);
+    const HeightFactor height(0.3, 0.2);
+    const Block offset = test::randomVector(rng, 1, 0.5);
+    EXPECT_LT(test::jacobianError(height, {pose, offset}), kJacobianTol);
+    const ScalarWalkFactor walk(0.1, 0.005);
+    EXPECT_LT(test::jacobianError(walk, {offset, test::randomVector(rng, 1, 0.5)}), kJacobianTol);
   }
+}
+
+// The barometer's row sees the height plus the offset and nothing else of the pose.
+TEST(HeightFactor, ResidualIsTheWhitenedHeightError) {
+  std::mt19937 rng(4);
+  Block pose = test::randomPose(rng);
+  const HeightFactor f(1.5, 0.25);
+  double r = 0.0;
+  double offset = 0.0;
+  const double* params[] = {pose.x.data(), &offset};
+  pose.x[6] = 2.0;
+  ASSERT_TRUE(f.Evaluate(params, &r, nullptr));
+  EXPECT_NEAR(r, (2.0 - 1.5) / 0.25, 1e-12);
+  pose.x[4] += 3.0;  // x and y
+  pose.x[5] -= 1.0;
+  ASSERT_TRUE(f.Evaluate(params, &r, nullptr));
+  EXPECT_NEAR(r, 2.0, 1e-12);
+  offset = -0.5;  // the barometer reads 0.5 m low: a 1.5 m reading is a 2 m height
+  ASSERT_TRUE(f.Evaluate(params, &r, nullptr));
+  EXPECT_NEAR(r, 0.0, 1e-12);
 }
 
 TEST(AccelBiasRateFactor, ZeroOnARampAndJacobiansMatch) {

@@ -134,6 +134,36 @@ TEST(SimBag, MessagesReadBackAsSimulated) {
   EXPECT_EQ(n_points, sim_points);
 }
 
+// `mrio sim --baro`: a FluidPressure topic that reads back reading for reading when the run names it,
+// and that zero-config discovery reports but does not fuse when it does not.
+TEST(SimBag, BarometerTopicReadsBack) {
+  SimOptions o = testing::baseOptions("tunnel_loop", 0.1);
+  o.rig = selectRadars(o.rig, "front");
+  o.baro.enabled = true;
+  const SimResult r = simulate(o);
+  const SimOutputPaths paths = writeOutputs(r, tempDir().file("baro.bag"));
+  const BagInventory inv = inspectBag(paths.bag);
+  std::vector<std::string> notes;
+  resolveInput(inv, BagInputConfig{}, &notes);
+  bool reported = false;
+  for (const std::string& n : notes) reported = reported || n.find("barometer: /baro") == 0;
+  EXPECT_TRUE(reported) << "discovery does not mention the unused barometer";
+  BagInputConfig in;
+  in.pressure_topic = "/baro";
+  BagReader reader(paths.bag, resolveInput(inv, in, nullptr));
+  std::size_t n = 0;
+  BagMessage m;
+  while (reader.next(&m)) {
+    const auto* p = std::get_if<PressureSample>(&m);
+    if (!p) continue;
+    ASSERT_LT(n, r.pressure.size());
+    EXPECT_EQ(p->t, r.pressure[n].t);
+    EXPECT_DOUBLE_EQ(p->pressure_pa, r.pressure[n].pressure_pa);
+    ++n;
+  }
+  EXPECT_EQ(n, r.pressure.size());
+}
+
 TEST(SimBag, SidecarAndGroundTruthFiles) {
   const SimResult& r = testing::shortLoop();
   const Trajectory gt = readTum(written().tum);

@@ -240,3 +240,42 @@ TEST(SimImu, NoisyAhrsHasRealisticErrors) {
 
 }  // namespace
 }  // namespace mrio::sim
+
+namespace mrio::sim {
+namespace {
+
+// The barometer measures the true height: exact readings turned back into heights by the standard
+// atmosphere's isothermal formula reproduce the ground truth's z (this short slope climbs 2 m); noisy ones
+// scatter by the configured noise around it, and both read back through the bag reader.
+TEST(SimBaro, ReadingsAreTheTrueHeightThroughTheBarometricFormula) {
+  constexpr double kScaleHeight = 8.3144598 * 288.15 / (9.80665 * 0.0289644);
+  for (const bool noise_free : {true, false}) {
+    SimOptions o = baseOptions("slope", 0.2);
+    o.noise_free = noise_free;
+    o.rig = selectRadars(o.rig, "front");
+    o.baro.enabled = true;
+    const SimResult r = simulate(o);
+    ASSERT_GT(r.pressure.size(), 1000u);
+    EXPECT_NEAR(toSeconds(r.pressure[1].t - r.pressure[0].t), 1.0 / o.baro.rate_hz, 1e-9);
+    double sum = 0.0, sum2 = 0.0, max_height = 0.0;
+    for (const PressureSample& p : r.pressure) {
+      const double h = -kScaleHeight * std::log(p.pressure_pa / o.baro.site_pressure_pa);
+      const double z = r.scenario.motion->state(toSeconds(p.t - r.t0)).p_w.z();
+      sum += h - z;
+      sum2 += (h - z) * (h - z);
+      max_height = std::max(max_height, z);
+    }
+    const double n = static_cast<double>(r.pressure.size());
+    const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+    EXPECT_GT(max_height, 1.5);
+    if (noise_free) {
+      EXPECT_LT(std::sqrt(sum2 / n), 1e-6);
+    } else {
+      EXPECT_NEAR(sd, o.baro.noise_m, 0.1 * o.baro.noise_m);
+      EXPECT_LT(std::abs(mean), 0.2);  // the wander: 0.005 m/sqrt(s) over ~80 s
+    }
+  }
+}
+
+}  // namespace
+}  // namespace mrio::sim

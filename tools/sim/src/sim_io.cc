@@ -141,7 +141,7 @@ void writeBag(const SimResult& r, const std::string& path) {
   }
   bag.writeTfStatic(r.t0, edges, transforms);
   // Merge the three streams in stamp order, as a recorder would see them.
-  std::size_t i_imu = 0, i_scan = 0, i_gt = 0;
+  std::size_t i_imu = 0, i_scan = 0, i_gt = 0, i_baro = 0;
   std::vector<std::uint32_t> cloud_seq(o.rig.radars.size(), 0);
   std::uint32_t imu_seq = 0;
   const Timestamp kEnd = std::numeric_limits<Timestamp>::max();
@@ -149,8 +149,11 @@ void writeBag(const SimResult& r, const std::string& path) {
     const Timestamp t_imu = i_imu < r.imu.size() ? r.imu[i_imu].t : kEnd;
     const Timestamp t_scan = i_scan < r.scans.size() ? r.scans[i_scan].t : kEnd;
     const Timestamp t_gt = i_gt < r.ground_truth.size() ? r.ground_truth[i_gt].t : kEnd;
-    if (t_imu == kEnd && t_scan == kEnd && t_gt == kEnd) break;
-    if (t_imu <= t_scan && t_imu <= t_gt) {
+    const Timestamp t_baro = i_baro < r.pressure.size() ? r.pressure[i_baro].t : kEnd;
+    if (t_imu == kEnd && t_scan == kEnd && t_gt == kEnd && t_baro == kEnd) break;
+    if (t_baro < t_imu && t_baro <= t_scan && t_baro <= t_gt) {
+      bag.writePressure(o.baro.topic, o.rig.imu_frame, r.pressure[i_baro++]);
+    } else if (t_imu <= t_scan && t_imu <= t_gt) {
       bag.writeImu(o.imu_topic, o.rig.imu_frame, r.imu[i_imu++], imu_seq++);
     } else if (t_scan <= t_gt) {
       const SimScan& s = r.scans[i_scan++];
@@ -227,7 +230,7 @@ void writeSidecar(const SimResult& r, const SimOutputPaths& paths) {
       "\"start_stamp\": {}, \"t0_ns\": {},\n"
       "\"true_start_of_motion_s\": {}, \"true_start_of_motion_stamp\": {},\n"
       "\"standstills_s\": {}, \"pivots_s\": {},\n"
-      "\"topics\": {{\"imu\": {}, \"ground_truth\": {}, \"ground_truth_frame\": {}}},\n"
+      "\"topics\": {{\"imu\": {}, \"ground_truth\": {}, \"ground_truth_frame\": {}, \"pressure\": {}}},\n"
       "\"rig\": {{\"body_frame\": {}, \"imu\": {{\"frame_id\": {}, \"T_bi\": {}}}, \"radars\": [{}]}},\n"
       "\"imu_profile\": {},\n\"radar_model\": {},\n"
       "\"ahrs_yaw_offset_rad\": {},\n"
@@ -241,10 +244,10 @@ void writeSidecar(const SimResult& r, const SimOutputPaths& paths) {
       jsonEscape(fs::path(paths.tum).filename().string()), jsonEscape(formatTime(r.t0)), r.t0,
       jsonNumber(moving_from), jsonEscape(formatTime(r.stamp(moving_from))), intervals(sc.standstills),
       intervals(sc.pivots), jsonEscape(o.imu_topic), jsonEscape(o.ground_truth_topic),
-      jsonEscape(o.world_frame), jsonEscape(o.rig.body_frame), jsonEscape(o.rig.imu_frame),
-      poseJson(o.rig.T_bi), radars, imu_echo.str(), radar_echo.str(), jsonNumber(r.ahrs_yaw_offset),
-      jsonNumber(o.bias_history_rate_hz), t, accel, gyro, r.imu.size(), r.scans.size(), r.ground_truth.size(),
-      statsJson(pointStats(r)), jsonNumber(r.generation_s));
+      jsonEscape(o.world_frame), jsonEscape(o.baro.enabled ? o.baro.topic : ""), jsonEscape(o.rig.body_frame),
+      jsonEscape(o.rig.imu_frame), poseJson(o.rig.T_bi), radars, imu_echo.str(), radar_echo.str(),
+      jsonNumber(r.ahrs_yaw_offset), jsonNumber(o.bias_history_rate_hz), t, accel, gyro, r.imu.size(),
+      r.scans.size(), r.ground_truth.size(), statsJson(pointStats(r)), jsonNumber(r.generation_s));
   std::ofstream out(paths.json, std::ios::out | std::ios::trunc);
   if (!out) throw std::runtime_error("cannot open '" + paths.json + "' for writing: " + std::strerror(errno));
   out << json;

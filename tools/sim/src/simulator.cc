@@ -18,6 +18,9 @@ std::string validate(const SimOptions& o) {
   if (!(o.bias_history_rate_hz > 0.0)) return "bias history rate must be > 0";
   if (const std::string e = o.imu.validate(); !e.empty()) return "imu profile: " + e;
   if (const std::string e = validateRadarModel(o.radar); !e.empty()) return e;
+  if (o.baro.enabled && !(o.baro.rate_hz > 0.0 && o.baro.rate_hz <= 1000.0 && o.baro.noise_m >= 0.0 &&
+                          o.baro.drift_m_per_sqrt_s >= 0.0 && o.baro.site_pressure_pa > 0.0))
+    return "barometer: rate in (0, 1000] Hz, noise and drift >= 0, site pressure > 0";
   return "";
 }
 
@@ -92,6 +95,26 @@ SimResult simulate(const SimOptions& options) {
       }
     }
     r.ahrs_yaw_offset = imu.ahrsYawOffset();
+  }
+  // Barometer: the body's true height through the standard atmosphere's isothermal formula
+  // (scale height R T_0 / (g_0 M), 15 C), with white noise and a random-walk wander.
+  if (options.baro.enabled) {
+    constexpr double kScaleHeight = 8.3144598 * 288.15 / (9.80665 * 0.0289644);  // ~8434 m
+    Rng rng = Rng::stream(options.seed, "baro");
+    const double dt = 1.0 / options.baro.rate_hz;
+    const bool noisy = !options.noise_free;
+    double wander = 0.0;
+    for (std::int64_t k = 0; k * dt <= r.duration; ++k) {
+      const double t = k * dt;
+      if (noisy) wander += options.baro.drift_m_per_sqrt_s * std::sqrt(dt) * rng.normal();
+      const double h = motion.state(t).p_w.z() + (noisy ? wander + options.baro.noise_m * rng.normal() : 0.0);
+      PressureSample p;
+      p.t = r.t0 + fromSeconds(t);
+      p.pressure_pa = options.baro.site_pressure_pa * std::exp(-h / kScaleHeight);
+      const double sigma_pa = options.baro.noise_m * p.pressure_pa / kScaleHeight;
+      p.variance_pa2 = sigma_pa * sigma_pa;
+      r.pressure.push_back(p);
+    }
   }
   // Ground truth.
   {

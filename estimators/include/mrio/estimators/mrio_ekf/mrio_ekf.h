@@ -3,6 +3,7 @@
 //   radar scans -> sensing-radius filter -> joint ego-velocity per time slot
 //   IMU -> Stage I (bias-aware EKF: attitude, velocity, accel offset, gyro bias)
 //       -> Stage II (pose EKF, 2d or 3d) with asynchronous radar-velocity and yaw updates
+//          (and barometric height in 3d, if the input has a barometer)
 // Standstills are detected from the data and used for initialisation, zero-velocity updates
 // and gyro-bias calibration.
 #include <cstdint>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "mrio/core/options_visitor.h"
+#include "mrio/estimators/common/barometer.h"
 #include "mrio/estimators/common/estimator_base.h"
 #include "mrio/estimators/common/imu_frontend.h"
 #include "mrio/estimators/common/radar_slot.h"
@@ -30,6 +32,7 @@ struct MrioEkfOptions {
   Stage1Options stage1;
   Stage2Options stage2;
   StandstillOptions standstill;
+  BaroOptions baro;  ///< barometric height into Stage II (3d), when the run has a pressure topic
   /// Scans of different radars within this span form one slot (one joint solve, motion
   /// compensated); a slot closes early once every radar is in. ~ one radar cycle.
   double slot_window_s = 0.095;
@@ -82,6 +85,8 @@ class MrioEkf : public EstimatorBase {
   std::string name() const override { return "mrio-ekf"; }
   void addImu(const ImuSample& imu) override;
   void addRadarScan(const RadarScan& scan) override;
+  /// Buffered; each slot's readings are averaged into one height update (BaroOptions).
+  void addPressure(const PressureSample& pressure) override;
   void finish() override;
 
   bool initialized() const { return stage1_.initialized(); }
@@ -105,6 +110,14 @@ class MrioEkf : public EstimatorBase {
     /// IMU quiet and the radar not moving: the gyro may calibrate here, even while the robot still
     /// rolls to a stop and takes no zero velocity yet (the state's is_static).
     bool quiet = false;
+    /// > 0: the barometric height Stage II took at this slot, baro_z [m], with this sigma [m]
+    double baro_sigma = 0.0;
+    double baro_z = 0.0;
+    /// Stage II's barometer offset b_h exists from the slot the reference was taken: its estimate at
+    /// this slot, and the reference's own sigma (a back end's start prior).
+    bool baro_started = false;
+    double baro_offset = 0.0;
+    double baro_reference_sigma = 0.0;
   };
   /// Records every closed slot (off by default: costs a copy of the scans).
   void setRecordSlots(bool on) { record_slots_ = on; }
@@ -117,6 +130,9 @@ class MrioEkf : public EstimatorBase {
 
  private:
   void processSlot();
+  /// The barometer's readings since the last slot, as one height update.
+  void applyBarometer();
+  void recordBarometer();  ///< the offset's state into the slot's record
   /// Run-summary note: how well standstills calibrated the yaw-rate bias, and what it costs in heading.
   std::string headingBudgetNote() const;
   /// Empty scans for every radar when the radars have been silent too long.
@@ -196,6 +212,7 @@ class MrioEkf : public EstimatorBase {
   bool heading_note_added_ = false;
   MissingScanFiller missing_scans_;
   bool ahrs_trusted_ = true;
+  BaroAltimeter baro_;
 };
 
 }  // namespace mrio

@@ -2,7 +2,9 @@
 // Stage II: the pose EKF at IMU rate, fed with Stage I's bias-corrected acceleration and
 // updated asynchronously with radar ego-velocity and IMU yaw (Joseph form).
 //  - PoseEkf2d: the paper's ground-robot state [x, y, v, yaw].
-//  - PoseEkf3d: [p_w, v_b] with attitude from Stage I, for platforms that pitch and roll.
+//  - PoseEkf3d: [p_w, v_b, b_h] with attitude from Stage I, for platforms that pitch and roll; b_h
+//    is a barometer's offset (a random walk: pressure wanders with airflow and weather), used only
+//    when the run has one.
 #include <Eigen/Core>
 #include <string>
 
@@ -18,6 +20,8 @@ struct Stage2Options {
   double position_noise = 1e-4;       ///< [m/sqrt(Hz)] keeps P well conditioned
   double yaw_update_sigma = 0.01;     ///< [rad] IMU yaw measurement (2d)
   double zero_velocity_sigma = 0.01;  ///< [m/s]
+  /// [m/sqrt(s)] the barometer offset's random walk (3d): how fast its height reading may wander
+  double baro_offset_walk = 0.005;
   double velocity_gate_chi2 = 16.27;  ///< chi-square gate (3 dof in 3d, 1 dof uses 10.83); <= 0 off
   int max_gated_in_row = 5;           ///< after this many rejections in a row the next one is taken
   std::string validate() const;
@@ -53,8 +57,9 @@ class PoseEkf3d {
  public:
   using Vec3 = Eigen::Vector3d;
   using Mat3 = Eigen::Matrix3d;
-  using Vec6 = Eigen::Matrix<double, 6, 1>;
-  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  static constexpr int kDim = 7;  ///< [p_w (3), v_b (3), b_h]
+  using Vec = Eigen::Matrix<double, kDim, 1>;
+  using Mat = Eigen::Matrix<double, kDim, kDim>;
   explicit PoseEkf3d(const Stage2Options& options) : options_(options) {}
   void initialize(const Vec3& p_w, const Vec3& v_b, double sigma_v);
   /// accel_b: bias- and gravity-free body acceleration; omega_b: body rate; R_wb from Stage I.
@@ -62,16 +67,29 @@ class PoseEkf3d {
   /// Radar ego-velocity; `v_b_predicted_at_measurement` as in Stage I (late slots).
   bool updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement);
   void updateZeroVelocity();
+  /// Starts the barometer's offset: its reading is the height plus b_h, b_h ~ N(0, sigma^2) now (the
+  /// reference was taken here). Until then b_h is not propagated.
+  void startBarometer(double sigma);
+  /// A barometric height z = p_w.z + b_h, chi-square gated at `gate_chi2` (1 dof; <= 0 off) with the
+  /// velocity's recovery rule; false if gated. It corrects the height, the vertical velocity and b_h.
+  bool updateHeight(double z, double variance, double gate_chi2);
   Vec3 p_w() const { return x_.head<3>(); }
-  Vec3 v_b() const { return x_.tail<3>(); }
-  const Mat6& covariance() const { return P_; }
+  Vec3 v_b() const { return x_.segment<3>(3); }
+  double baroOffset() const { return x_(6); }
+  const Mat& covariance() const { return P_; }
 
  private:
+  template <int M>
+  void update(const Eigen::Matrix<double, M, kDim>& H, const Eigen::Matrix<double, M, 1>& innovation,
+              const Eigen::Matrix<double, M, M>& R);
   void applyVelocity(const Vec3& innovation, const Mat3& R);
   Stage2Options options_;
   GateRecovery<3> velocity_gate_;
-  Vec6 x_ = Vec6::Zero();
-  Mat6 P_ = Mat6::Identity();
+  GateRecovery<1> height_gate_;
+  bool baro_started_ = false;
+  Mat3 R_wb_ = Mat3::Identity();  ///< Stage I's attitude at the last propagation
+  Vec x_ = Vec::Zero();
+  Mat P_ = Mat::Identity();
 };
 
 }  // namespace mrio

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -120,6 +121,28 @@ class GravityDirectionFactor : public ceres::SizedCostFunction<3, kPoseSize> {
 
  private:
   Eigen::Vector3d up_b_;
+  double inv_sigma_;
+};
+
+/// Barometric height: r = (p_w.z + b_h - z) / sigma, b_h the barometer's offset. Blocks: pose, b_h.
+class HeightFactor : public ceres::SizedCostFunction<1, kPoseSize, 1> {
+ public:
+  HeightFactor(double z, double sigma) : z_(z), inv_sigma_(1.0 / sigma) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  double z_;
+  double inv_sigma_;
+};
+
+/// A scalar random walk between slots i, j: r = (x_j - x_i) / (q sqrt(dt)) (the barometer's offset).
+/// Blocks: x_i, x_j.
+class ScalarWalkFactor : public ceres::SizedCostFunction<1, 1, 1> {
+ public:
+  ScalarWalkFactor(double dt, double walk) : inv_sigma_(1.0 / (walk * std::sqrt(dt))) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
   double inv_sigma_;
 };
 

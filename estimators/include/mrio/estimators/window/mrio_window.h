@@ -22,6 +22,7 @@ class MrioWindow : public EstimatorBase {
   bool emitsSmoothed() const override { return true; }
   void addImu(const ImuSample& imu) override;
   void addRadarScan(const RadarScan& scan) override;
+  void addPressure(const PressureSample& pressure) override { front_.addPressure(pressure); }
   void finish() override;
   const RunStats& stats() const override;
   std::vector<std::string> notes() const override;

@@ -1,10 +1,11 @@
 #pragma once
 // The back end of `mrio-window`: a fixed-lag smoother over radar time slots. Each slot holds
-// R_wb, p_w (pose block), v_w, b_a, b_g (speed-bias block) and, unless accel_bias_rate_walk is 0,
-// the accelerometer bias's rate; consecutive slots are tied by IMU preintegration, the gyro bias's
-// random walk and the accelerometer bias's ramp, every radar point adds a Doppler residual, standstills
-// add zero-velocity and gyro-bias terms, an AHRS adds roll/pitch. When the window is longer than
-// its span the oldest slot is marginalised into a prior on the next one.
+// R_wb, p_w (pose block), v_w, b_a, b_g (speed-bias block), unless accel_bias_rate_walk is 0 the
+// accelerometer bias's rate, and with a barometer its offset b_h (a random walk); consecutive slots are tied
+// by IMU preintegration, the gyro bias's random walk and the accelerometer bias's ramp, every radar point
+// adds a Doppler residual, standstills add zero-velocity and gyro-bias terms, an AHRS adds roll/pitch, a
+// barometer height. When the window is longer than its span the oldest slot is marginalised into a prior on
+// the next one.
 #include <array>
 #include <deque>
 #include <memory>
@@ -39,7 +40,14 @@ struct SlotInput {
   double silent_sigma = 0.0;  ///< > 0: the radars came back empty (MrioEkf::SlotRecord), v_b = 0
   /// > 0: the per-sample gyro sigma of the zero-rate term (MrioEkf::SlotRecord), else zero_rate_sigma
   double zero_rate_sample_sigma = 0.0;
-  bool quiet = false;  ///< the gyro may calibrate here (MrioEkf::SlotRecord::quiet)
+  bool quiet = false;       ///< the gyro may calibrate here (MrioEkf::SlotRecord::quiet)
+  double baro_sigma = 0.0;  ///< > 0: a barometric height baro_z [m] with this sigma (MrioEkf::SlotRecord)
+  double baro_z = 0.0;
+  /// The front end's barometer offset (MrioEkf::SlotRecord): a slot has an offset block once it has
+  /// started; the estimate is the first block's guess, the reference's sigma its start prior.
+  bool baro_started = false;
+  double baro_offset = 0.0;
+  double baro_reference_sigma = 0.0;
   std::optional<Eigen::Quaterniond> ahrs_q_wb;
   EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
   BodyImu imu;               ///< the IMU sample at the slot's time
@@ -81,7 +89,10 @@ class SlidingWindow {
     SlotInput in;
     std::array<double, kPoseSize> pose{};
     std::array<double, kSpeedBiasSize> speed_bias{};
-    std::array<double, 3> accel_bias_rate{};              ///< [m/s^2/s] used when accel_bias_rate_walk > 0
+    std::array<double, 3> accel_bias_rate{};  ///< [m/s^2/s] used when accel_bias_rate_walk > 0
+    std::array<double, 1> baro_offset{};      ///< [m] b_h, used when has_baro
+    bool has_baro = false;    ///< has the barometer-offset block (from the slot its reference was taken)
+    bool baro_first = false;  ///< the run's first slot with it: carries its start prior
     std::unique_ptr<ImuPreintegration> imu_to_next;       ///< from this slot to the next (keeps its samples)
     Eigen::Vector3d gyro_mean = Eigen::Vector3d::Zero();  ///< raw gyro since the previous slot
     int gyro_count = 0;
@@ -99,8 +110,18 @@ class SlidingWindow {
   bool calibratesGyro(std::size_t k) const;
   void reintegrateIfNeeded(Slot& s);
   bool hasRate() const { return options_.accel_bias_rate_walk > 0.0; }
-  /// The IMU factor (and the bias-rate factor) between slots k and k+1.
-  void betweenFactors(std::size_t k, std::vector<std::unique_ptr<ceres::CostFunction>>* costs) const;
+  /// A factor's parameter block: kind (kPose, kSpeedBias, kRate, kBaro) of slot k (0) or k + 1 (1).
+  struct BlockRef {
+    int slot;
+    int kind;
+  };
+  /// The factors between slots k and k+1: IMU, the bias rate's, the barometer offset's walk.
+  void betweenFactors(std::size_t k, std::vector<std::unique_ptr<ceres::CostFunction>>* costs,
+                      std::vector<std::vector<BlockRef>>* blocks) const;
+  /// A slot's parameter blocks in their fixed order (pose, speed-bias, rate, barometer offset; those
+  /// it has), and where each kind sits in that list (-1: absent).
+  std::vector<MarginalBlock> blocksOf(Slot& s) const;
+  std::array<int, 4> kindPositions(const Slot& s, int offset) const;
   EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
   NavState stateOf(const Slot& s) const;
 

@@ -29,6 +29,16 @@ struct SimRig {
   std::vector<SimRadar> radars;
 };
 
+/// A barometer (sensor_msgs/FluidPressure at the body origin). Off by default: the paper's rig has none.
+struct SimBaroOptions {
+  bool enabled = false;
+  double rate_hz = 50.0;
+  double noise_m = 0.5;               ///< [m] white height noise per reading (MEMS: 0.1-1 m)
+  double drift_m_per_sqrt_s = 0.005;  ///< [m/sqrt(s)] slow pressure wander, as a height random walk
+  double site_pressure_pa = 95000.0;  ///< at the start (a mine some 500 m above sea level)
+  std::string topic = "/baro";
+};
+
 struct SimOptions {
   std::string scenario = "tunnel_loop";
   std::uint64_t seed = 1;
@@ -44,6 +54,7 @@ struct SimOptions {
   ImuProfile imu;
   RadarModelOptions radar;
   SimRig rig;
+  SimBaroOptions baro;
   int threads = 0;  ///< radar threads; 0: hardware concurrency
 };
 
@@ -53,8 +64,9 @@ struct SimResult {
   Timestamp t0 = 0;  ///< stamp of t = 0
   double duration = 0.0;
   std::vector<ImuSample> imu;
-  std::vector<SimScan> scans;  ///< all radars, in time order
-  Trajectory ground_truth;     ///< T_wb
+  std::vector<SimScan> scans;            ///< all radars, in time order
+  std::vector<PressureSample> pressure;  ///< barometer readings (empty unless options.baro.enabled)
+  Trajectory ground_truth;               ///< T_wb
   std::vector<BiasSample> bias_history;
   std::vector<double> radar_phase;  ///< [s] first frame time of each radar
   double ahrs_yaw_offset = 0.0;
