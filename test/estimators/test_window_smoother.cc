@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <optional>
 #include <random>
 
 #include "mrio/core/conventions.h"
@@ -56,6 +57,9 @@ Rig sixRadarRig() {
 class SlotFeeder {
  public:
   SlotFeeder(const Scenario& sc, const Rig& rig, std::uint32_t seed) : sc_(sc), rig_(rig), rng_(seed) {}
+  /// Every slot also carries a barometric height: the true height read `offset` too high (the
+  /// front end's offset estimate exact), 0.2 m noise.
+  void setBarometer(double offset) { baro_offset_ = offset; }
 
   /// Slot k at t = k * slot_dt, its IMU samples since the previous one, guess perturbed from truth
   /// (biases start at zero and are carried over from the window: the window must find them).
@@ -73,6 +77,13 @@ class SlotFeeder {
     if (!w.empty()) {  // as mrio-window does: biases carried over from the window
       in.guess.accel_bias = w.newest().accel_bias;
       in.guess.gyro_bias = w.newest().gyro_bias;
+    }
+    if (baro_offset_) {
+      in.baro_started = true;
+      in.baro_offset = *baro_offset_;
+      in.baro_reference_sigma = 0.1;
+      in.baro_sigma = 0.2;
+      in.baro_z = sc_.p(t).z() + *baro_offset_ + 0.2 * n(rng_);
     }
     const Vec3 v_b = sc_.R(t).transpose() * sc_.v(t);
     for (int r = 0; r < static_cast<int>(rig_.radars.size()); ++r) {
@@ -97,6 +108,7 @@ class SlotFeeder {
   Scenario sc_;
   Rig rig_;
   std::mt19937 rng_;
+  std::optional<double> baro_offset_;
 };
 
 /// Tangent directions [pose 6, speed-bias 9, accel-bias rate 3 if the window has it] of a global
@@ -154,6 +166,33 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
         EXPECT_EQ(w.prior()->rank, dim - 4) << factor;  // all but the four unobservable directions
       }
     }
+}
+
+// With a barometer each slot also has its offset b_h (one more tangent dimension, last): the heights
+// and the offset's start prior observe global height, so the prior holds it, but still nothing along
+// plan position or yaw.
+TEST(WindowPrior, WithABarometerItHoldsTheHeightButNotPlanPositionOrYaw) {
+  const Scenario sc;
+  const Rig rig = sixRadarRig();
+  WindowOptions o;
+  o.max_solve_time_s = 10.0;
+  o.gauge = "oldest_slot";
+  SlidingWindow w(o, rig);
+  SlotFeeder feed(sc, rig, 1);
+  feed.setBarometer(0.3);
+  for (int k = 0; k < 4; ++k) feed.add(w, k);
+  for (int m = 0; m < 2; ++m) {
+    w.marginalizeOldest();
+    const Eigen::MatrixXd H = w.prior()->information();
+    const int dim = static_cast<int>(H.rows());
+    ASSERT_EQ(dim, 19) << "pose, speed-bias, bias rate, barometer offset";
+    const Eigen::MatrixXd N = unobservable(oldestOf(w), dim);
+    for (int c : {0, 1, 3})
+      EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
+          << "marginalisation " << m << " direction " << c;
+    EXPECT_GT(N.col(2).dot(H * N.col(2)), 1.0) << "height, marginalisation " << m;
+    EXPECT_EQ(w.prior()->rank, dim - 3);
+  }
 }
 
 // gauge: first_slot anchors the first slot and the prior carries the anchor: full rank, with
