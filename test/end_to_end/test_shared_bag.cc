@@ -107,5 +107,17 @@ TEST_F(SharedBag, ClosesTheLoop) {
   EXPECT_LT(std::abs(e.yaw_error_deg), 4.0);
 }
 
+// The config fuses the rig's barometer (51 Hz, 0.93 m per reading): the radar alone reads the
+// vertical 0.05-0.07 m/s low while walking and ends 1.34 m below the start; with the barometer,
+// measured 0.40 m. 0.7 m is between the two: a barometer dropped, or fused with the wrong sign, fails.
+TEST_F(SharedBag, TheBarometerHoldsTheHeight) {
+  ASSERT_TRUE(result_.ok) << result_.error;
+  const ClosedLoopError e = closedLoop(readTum(out_dir_ + "/trajectory.tum"));
+  EXPECT_LT(e.error_3d, 0.7);
+  bool noted = false;
+  for (const std::string& n : result_.estimator_notes) noted = noted || n.find("barometer: ") == 0;
+  EXPECT_TRUE(noted);
+}
+
 }  // namespace
 }  // namespace mrio
