@@ -225,9 +225,10 @@ void MrioEkf::finish() {
     } else {
       note << "barometer: " << stats_.counter("baro/updates") << " slot heights taken, "
            << stats_.counter("baro/gated") << " gated, from " << stats_.counter("baro/readings")
-           << " readings; reference from " << baro_.referenceReadings() << " readings at initialisation";
+           << " readings; height reference from the mean of " << baro_.referenceReadings() << " readings";
       if (stats_.counter("baro/invalid_dropped") > 0)
         note << "; " << stats_.counter("baro/invalid_dropped") << " invalid readings dropped";
+      if (baro_.dropped() > 0) note << "; " << baro_.dropped() << " dropped waiting for a radar slot";
     }
     notes_.push_back(note.str());
   }
