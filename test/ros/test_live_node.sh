@@ -21,10 +21,11 @@ fail() { for f in "$WORK"/*.log; do echo "--- $f"; tail -n 30 "$f"; done; echo "
 PORT=$("$PY" -c "import socket; s=socket.socket(); s.bind(('127.0.0.1', 0)); print(s.getsockname()[1])")
 export ROS_MASTER_URI=http://127.0.0.1:$PORT ROS_IP=127.0.0.1 ROS_HOME=$WORK/ros ROS_LOG_DIR=$WORK/ros/log
 
-"$MRIO" sim --scenario tunnel_loop --duration-scale 0.3 --seed 3 --out "$WORK/sim.bag" --quiet
+"$MRIO" sim --scenario tunnel_loop --duration-scale 0.3 --seed 3 --baro --out "$WORK/sim.bag" --quiet
 # No wall-time cap on the window's solves, so that live and offline runs are deterministic even on
-# a loaded machine (or under sanitizers): then they must agree to the millimetre.
-printf 'estimators:\n  mrio_window:\n    max_solve_time_s: 60.0\n' >"$WORK/config.yaml"
+# a loaded machine (or under sanitizers): then they must agree to the millimetre. The barometer goes
+# through the node's pressure subscription too.
+printf 'input:\n  pressure_topic: /baro\nestimators:\n  mrio_window:\n    max_solve_time_s: 60.0\n' >"$WORK/config.yaml"
 setsid roscore -p "$PORT" >"$WORK/roscore.log" 2>&1 &
 core=$!
 pgids+=($core)
@@ -69,5 +70,8 @@ if summary["late_dropped"] != 0: print("messages were dropped as late"); ok = Fa
 if len(common) < 0.99 * off["n_est"]: print("fewer than 99 % of the offline states at the same stamps"); ok = False
 if gap > 0.001: print("live and offline positions differ by more than 1 mm"); ok = False
 if live["rmse_2d_m"] > 0.15: print("live 2D RMSE above 0.15 m on a 60 s loop"); ok = False
+import re
+if not any(re.match(r"barometer: [1-9][0-9]* slot heights", n) for n in summary.get("estimator_notes", [])):
+    print("the node fused no barometer heights:", summary.get("estimator_notes")); ok = False
 sys.exit(0 if ok else 1)
 PYEOF

@@ -104,8 +104,10 @@ SimResult simulate(const SimOptions& options) {
     const double dt = 1.0 / options.baro.rate_hz;
     const bool noisy = !options.noise_free;
     double wander = 0.0;
-    for (std::int64_t k = 0; k * dt <= r.duration; ++k) {
-      const double t = k * dt;
+    // Free-running: its stamps never coincide with the IMU's grid (whose period divides 20 ms).
+    constexpr double kPhase = 0.0013;
+    for (std::int64_t k = 0; kPhase + k * dt <= r.duration; ++k) {
+      const double t = kPhase + k * dt;
       if (noisy) wander += options.baro.drift_m_per_sqrt_s * std::sqrt(dt) * rng.normal();
       const double h = motion.state(t).p_w.z() + (noisy ? wander + options.baro.noise_m * rng.normal() : 0.0);
       PressureSample p;
