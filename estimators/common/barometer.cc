@@ -51,16 +51,19 @@ double BaroAltimeter::referenceSigma() const {
 }
 
 bool BaroAltimeter::setReference(Timestamp t, double z_body) {
-  double sum = 0.0;
+  double sum = 0.0, sum_pa = 0.0;
   int n = 0;
   while (!pending_.empty() && pending_.front().t <= t) {
     if (pending_.front().t >= t - fromSeconds(options_.reference_s)) {
       sum += pressureHeight(pending_.front().pressure_pa);
+      sum_pa += pending_.front().pressure_pa;
       ++n;
     }
     pending_.pop_front();
   }
   if (n == 0) return false;
+  reference_pa_ = sum_pa / n;
+  implausible_ = !(reference_pa_ >= kPlausibleMinPa && reference_pa_ <= kPlausibleMaxPa);
   reference_height_ = sum / n - z_body;
   referenced_ = true;
   reference_readings_ = n;
@@ -71,6 +74,10 @@ std::optional<BaroHeight> BaroAltimeter::take(Timestamp t, double z_body) {
   if (pending_.empty() || pending_.front().t > t) return std::nullopt;
   if (!referenced_) {
     setReference(t, z_body);
+    return std::nullopt;
+  }
+  if (implausible_) {
+    while (!pending_.empty() && pending_.front().t <= t) pending_.pop_front();
     return std::nullopt;
   }
   double sum = 0.0;

@@ -189,7 +189,8 @@ void MrioEkf::addPressure(const PressureSample& pressure) {
 void MrioEkf::applyBarometer() {
   const bool referenced = baro_.referenced();
   const std::optional<BaroHeight> h = baro_.take(t_filter_, mode_3d_ ? stage2_3d_.p_w().z() : z_2d_);
-  if (!referenced && baro_.referenced()) stage2_3d_.startBarometer(baro_.referenceSigma());
+  if (!referenced && baro_.referenced() && !baro_.implausible())
+    stage2_3d_.startBarometer(baro_.referenceSigma());
   if (!h) return;
   if (!mode_3d_) {
     stats_.count("baro/unused_in_2d");
@@ -207,7 +208,8 @@ void MrioEkf::applyBarometer() {
 }
 
 void MrioEkf::recordBarometer() {
-  if (!record_slots_ || slot_records_.empty() || !mode_3d_ || !baro_.referenced()) return;
+  if (!record_slots_ || slot_records_.empty() || !mode_3d_ || !baro_.referenced() || baro_.implausible())
+    return;
   SlotRecord& rec = slot_records_.back();
   rec.baro_started = true;
   rec.baro_offset = stage2_3d_.baroOffset();
@@ -222,6 +224,11 @@ void MrioEkf::finish() {
       note << "barometer: " << stats_.counter("baro/readings") << " readings, not used (baro.enabled false)";
     } else if (!mode_3d_) {
       note << "barometer: not fused with stage2.mode 2d (its height is integrated outside the filter)";
+    } else if (baro_.implausible()) {
+      note
+          << "barometer: not fused: its readings average " << baro_.referencePressure()
+          << " Pa, no surface pressure on Earth (sensor_msgs/FluidPressure is in Pa: does the driver publish "
+             "hPa or kPa?)";
     } else {
       note << "barometer: " << stats_.counter("baro/updates") << " slot heights taken, "
            << stats_.counter("baro/gated") << " gated, from " << stats_.counter("baro/readings")
@@ -513,7 +520,8 @@ void MrioEkf::initializeAt(Timestamp t, const Eigen::Quaterniond& q_wb, const Ei
   if (last_imu_ && last_imu_->has_orientation) ahrs_yaw_offset_ = yawOf(last_imu_->q_wb) - yawOf(q_wb);
   t_filter_ = t;
   // The odometry origin is at height 0.
-  if (baro_.enabled() && baro_.setReference(t, 0.0)) stage2_3d_.startBarometer(baro_.referenceSigma());
+  if (baro_.enabled() && baro_.setReference(t, 0.0) && !baro_.implausible())
+    stage2_3d_.startBarometer(baro_.referenceSigma());
   notes_.push_back(how);
   stats_.count("init/time_ns", t);
 }

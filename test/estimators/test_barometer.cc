@@ -64,6 +64,28 @@ TEST(Barometer, WithoutReadingsBeforeInitialisationTheFirstSlotSetsTheReference)
   EXPECT_NEAR(baro.take(fromSeconds(100.8), 0.0)->z, 1.4, 1e-9);
 }
 
+// A driver publishing hPa where FluidPressure says Pa reads 1000 "Pa": 100x too small a pressure
+// change per metre. Such a reference is refused, and no height comes out.
+TEST(Barometer, AReferenceInHectopascalIsNotFused) {
+  BaroAltimeter baro{BaroOptions{}};
+  for (int k = 0; k < 50; ++k) {
+    PressureSample p = reading(0.02 * k, 0.0);
+    p.pressure_pa /= 100.0;
+    baro.add(p);
+  }
+  ASSERT_TRUE(baro.setReference(fromSeconds(101.0), 0.0));
+  EXPECT_TRUE(baro.implausible());
+  EXPECT_NEAR(baro.referencePressure(), 950.0, 1e-6);
+  PressureSample p = reading(1.5, 10.0);
+  p.pressure_pa /= 100.0;
+  baro.add(p);
+  EXPECT_FALSE(baro.take(fromSeconds(102.0), 0.0));
+  BaroAltimeter pa{BaroOptions{}};
+  pa.add(reading(0.5, 0.0));
+  ASSERT_TRUE(pa.setReference(fromSeconds(101.0), 0.0));
+  EXPECT_FALSE(pa.implausible());
+}
+
 TEST(Barometer, InvalidReadingsAreRefused) {
   BaroAltimeter baro{BaroOptions{}};
   PressureSample bad;

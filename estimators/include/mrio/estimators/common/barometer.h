@@ -48,11 +48,17 @@ class BaroAltimeter {
   /// with readings sets it).
   bool setReference(Timestamp t, double z_body);
   bool referenced() const { return referenced_; }
+  /// The reference's mean pressure was outside kPlausiblePa (a driver publishing hPa or kPa where
+  /// sensor_msgs/FluidPressure says Pa): no heights are produced.
+  bool implausible() const { return implausible_; }
+  double referencePressure() const { return reference_pa_; }
+  /// [Pa] surface pressures on Earth: the top of Everest is ~33 kPa, the deepest mines ~120 kPa.
+  static constexpr double kPlausibleMinPa = 20000.0, kPlausibleMaxPa = 130000.0;
   int referenceReadings() const { return reference_readings_; }
   /// [m] the reference's own error: the readings' white noise averaged (a filter's initial offset sigma)
   double referenceSigma() const;
-  /// The readings stamped up to t not taken yet, averaged. None when there are none, or when they
-  /// set the reference (at z_body) instead.
+  /// The readings stamped up to t not taken yet, averaged. None when there are none, when they
+  /// set the reference (at z_body) instead, or when the reference was implausible.
   std::optional<BaroHeight> take(Timestamp t, double z_body);
   std::int64_t dropped() const { return dropped_; }
 
@@ -60,7 +66,9 @@ class BaroAltimeter {
   BaroOptions options_;
   std::deque<PressureSample> pending_;
   double reference_height_ = 0.0;  ///< pressureHeight() of the origin
+  double reference_pa_ = 0.0;      ///< mean pressure of the reference readings
   bool referenced_ = false;
+  bool implausible_ = false;
   int reference_readings_ = 0;
   std::int64_t dropped_ = 0;  ///< readings lost to the buffer bound (no slots for a long while)
 };
