@@ -95,7 +95,6 @@ void PoseEkf2d::updateYaw(double yaw, double variance) {
 // ---- 3D: [p_w, v_b, b_h] ----
 
 void PoseEkf3d::initialize(const Vec3& p_w, const Vec3& v_b, double sigma_v) {
-  x_.setZero();
   x_ << p_w, v_b, 0.0;
   P_.setZero();
   P_.block<3, 3>(0, 0).diagonal().setConstant(1e-8);
@@ -132,9 +131,15 @@ template <int M>
 void PoseEkf3d::update(const Eigen::Matrix<double, M, kDim>& H, const Eigen::Matrix<double, M, 1>& innovation,
                        const Eigen::Matrix<double, M, M>& R) {
   const Eigen::Matrix<double, M, M> S = H * P_ * H.transpose() + R;
-  const Eigen::Matrix<double, kDim, M> K = P_ * H.transpose() * S.inverse();
+  applyGain<M>(P_ * H.transpose() * S.inverse(), H, innovation, R);
+}
+
+template <int M>
+void PoseEkf3d::applyGain(const Eigen::Matrix<double, kDim, M>& K, const Eigen::Matrix<double, M, kDim>& H,
+                          const Eigen::Matrix<double, M, 1>& innovation,
+                          const Eigen::Matrix<double, M, M>& R) {
   const Mat I_KH = Mat::Identity() - K * H;
-  P_ = I_KH * P_ * I_KH.transpose() + K * R * K.transpose();
+  P_ = I_KH * P_ * I_KH.transpose() + K * R * K.transpose();  // Joseph form: consistent for any gain
   P_ = 0.5 * (P_ + P_.transpose());
   x_ += K * innovation;
 }
@@ -176,10 +181,7 @@ bool PoseEkf3d::updateHeight(double z, double variance, double gate_chi2) {
   K(0) = K(1) = 0.0;
   const Vec3 up_b = R_wb_.transpose() * Vec3::UnitZ();
   K.segment<3>(3) = up_b * up_b.dot(K.segment<3>(3));
-  const Mat I_KH = Mat::Identity() - K * H;
-  P_ = I_KH * P_ * I_KH.transpose() + K * variance * K.transpose();
-  P_ = 0.5 * (P_ + P_.transpose());
-  x_ += K * innovation;
+  applyGain<1>(K, H, Eigen::Matrix<double, 1, 1>(innovation), Eigen::Matrix<double, 1, 1>(variance));
   return true;
 }
 

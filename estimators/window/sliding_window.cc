@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <stdexcept>
+#include <utility>
 
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
@@ -34,19 +35,19 @@ ImuNoise noiseOf(const WindowOptions& w) {
           w.gyro_bias_walk > 0.0 ? w.gyro_bias_walk : o.gyro_bias_walk};
 }
 
-// Start prior on a slot's accelerometer-bias rate: zero, within accel_bias_rate_init_sigma.
-std::unique_ptr<LinearPriorFactor> ratePrior(const WindowOptions& o) {
-  return std::make_unique<LinearPriorFactor>(Eigen::MatrixXd(Mat3::Identity() / o.accel_bias_rate_init_sigma),
-                                             Eigen::VectorXd::Zero(3), std::vector<bool>{false},
-                                             std::vector<std::vector<double>>{{0.0, 0.0, 0.0}});
+// A prior r = (x - x0) / sigma on one Euclidean block.
+std::unique_ptr<LinearPriorFactor> isotropicPrior(std::vector<double> x0, double sigma) {
+  const int n = static_cast<int>(x0.size());
+  return std::make_unique<LinearPriorFactor>(Eigen::MatrixXd(Eigen::MatrixXd::Identity(n, n) / sigma),
+                                             Eigen::VectorXd::Zero(n), std::vector<bool>{false},
+                                             std::vector<std::vector<double>>{std::move(x0)});
 }
 
-// A 1-d prior r = (x - x0) / sigma (the barometer offset's start).
-std::unique_ptr<LinearPriorFactor> scalarPrior(double x0, double sigma) {
-  return std::make_unique<LinearPriorFactor>(Eigen::MatrixXd::Constant(1, 1, 1.0 / sigma),
-                                             Eigen::VectorXd::Zero(1), std::vector<bool>{false},
-                                             std::vector<std::vector<double>>{{x0}});
+// Start prior on a slot's accelerometer-bias rate: zero, within accel_bias_rate_init_sigma.
+std::unique_ptr<LinearPriorFactor> ratePrior(const WindowOptions& o) {
+  return isotropicPrior({0.0, 0.0, 0.0}, o.accel_bias_rate_init_sigma);
 }
+
 // [m] the barometer offset's prior when the oldest slot carries it without the run's prior (a
 // failed marginalisation): weak, only so nothing is left free.
 constexpr double kBaroFallbackSigma = 1.0;
@@ -189,7 +190,7 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
   if (s.has_baro && s.in.baro_sigma > 0.0)
     add(std::make_unique<HeightFactor>(s.in.baro_z, s.in.baro_sigma), {kPose, kBaro});
   if (s.baro_first)
-    add(scalarPrior(s.in.baro_offset, std::max(s.in.baro_reference_sigma, kBaroStartSigmaMin)), {kBaro});
+    add(isotropicPrior({s.in.baro_offset}, std::max(s.in.baro_reference_sigma, kBaroStartSigmaMin)), {kBaro});
   if (s.in.silent_sigma > 0.0 && !s.in.is_static)
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / s.in.silent_sigma),
         {kPose, kSpeedBias});
@@ -305,7 +306,7 @@ void SlidingWindow::solve() {
   if (hasRate() && !prior_ && !oldest.first)
     addResidual(ratePrior(options_), {oldest.accel_bias_rate.data()});
   if (oldest.has_baro && !prior_ && !oldest.baro_first)
-    addResidual(scalarPrior(oldest.baro_offset[0], kBaroFallbackSigma), {oldest.baro_offset.data()});
+    addResidual(isotropicPrior({oldest.baro_offset[0]}, kBaroFallbackSigma), {oldest.baro_offset.data()});
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     Slot& s = slots_[k];
     double* own[] = {s.pose.data(), s.speed_bias.data(), s.accel_bias_rate.data(), s.baro_offset.data()};

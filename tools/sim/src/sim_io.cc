@@ -140,7 +140,7 @@ void writeBag(const SimResult& r, const std::string& path) {
     transforms.push_back(radar.T_br);
   }
   bag.writeTfStatic(r.t0, edges, transforms);
-  // Merge the three streams in stamp order, as a recorder would see them.
+  // Merge the streams (IMU, clouds, ground truth, barometer) in stamp order, as a recorder would see them.
   std::size_t i_imu = 0, i_scan = 0, i_gt = 0, i_baro = 0;
   std::vector<std::uint32_t> cloud_seq(o.rig.radars.size(), 0);
   std::uint32_t imu_seq = 0;

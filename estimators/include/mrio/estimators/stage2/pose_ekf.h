@@ -82,6 +82,10 @@ class PoseEkf3d {
   template <int M>
   void update(const Eigen::Matrix<double, M, kDim>& H, const Eigen::Matrix<double, M, 1>& innovation,
               const Eigen::Matrix<double, M, M>& R);
+  /// The Joseph-form update with a given gain K (the optimal one from update, or a restricted one).
+  template <int M>
+  void applyGain(const Eigen::Matrix<double, kDim, M>& K, const Eigen::Matrix<double, M, kDim>& H,
+                 const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, M>& R);
   void applyVelocity(const Vec3& innovation, const Mat3& R);
   Stage2Options options_;
   GateRecovery<3> velocity_gate_;
