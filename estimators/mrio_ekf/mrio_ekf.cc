@@ -46,6 +46,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
   v.section("stage2", [&](OptionsVisitor& s) { visitOptions(s, o.stage2); });
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.section("baro", [&](OptionsVisitor& s) { visitOptions(s, o.baro); });
+  v.section("nonholonomic", [&](OptionsVisitor& s) { visitOptions(s, o.nonholonomic); });
   v.field("slot_window_s", o.slot_window_s);
   v.choice("heading_source", o.heading_source, {"gyro", "ahrs"});
   v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
@@ -63,7 +64,7 @@ void visitOptions(OptionsVisitor& v, MrioEkfOptions& o) {
 
 std::string MrioEkfOptions::validate() const {
   for (const std::string& e : {ego_velocity.validate(), stage1.validate(), stage2.validate(),
-                               standstill.validate(), baro.validate()})
+                               standstill.validate(), baro.validate(), nonholonomic.validate()})
     if (!e.empty()) return e;
   if (!(slot_window_s >= 0.0 && slot_window_s <= 0.2)) return "slot_window_s must be in [0, 0.2] s";
   if (heading_source != "gyro" && heading_source != "ahrs") return "heading_source must be gyro or ahrs";
@@ -87,6 +88,7 @@ MrioEkf::MrioEkf(const MrioEkfOptions& options, const Rig& rig)
       stage2_2d_(options.stage2),
       stage2_3d_(options.stage2),
       mode_3d_(options.stage2.mode == "3d"),
+      nonholonomic_(options.nonholonomic),
       slots_(options.slot_window_s, static_cast<int>(rig.radars.size())),
       rate_slots_(options.standstill_rate_settle_s, options.standstill_rate_lookahead_s),
       missing_scans_(options.missing_scans_after_periods, static_cast<int>(rig.radars.size())),
@@ -239,6 +241,10 @@ void MrioEkf::finish() {
     }
     notes_.push_back(note.str());
   }
+  if (initialized() && mode_3d_)
+    notes_.push_back(nonholonomic_.note(stats_.counter("stage2/nonholonomic_lateral"),
+                                        stats_.counter("stage2/nonholonomic_vertical"),
+                                        stats_.counter("stage2/nonholonomic_gated")));
   if (initialized() && !heading_note_added_) {
     notes_.push_back(headingBudgetNote());
     heading_note_added_ = true;
@@ -272,6 +278,22 @@ std::string MrioEkf::headingBudgetNote() const {
         data_sigma * kDeg, filter_sigma * kDeg, data_sigma * kDeg * 60.0);
   }
   return buf;
+}
+
+void MrioEkf::applyNonHolonomic(const EgoVelocityResult& ego, double yaw_rate) {
+  if (!mode_3d_) return;
+  nonholonomic_.addRadar(ego.v_b, ego.cov, yaw_rate);
+  const double lateral = nonholonomic_.sigma(1, yaw_rate), vertical = nonholonomic_.sigma(2, yaw_rate);
+  if (!(lateral > 0.0) && !(vertical > 0.0)) return;
+  const int taken = stage2_3d_.updateNonHolonomic(lateral, vertical, options_.nonholonomic.gate_chi2);
+  if (taken & 1) stats_.count("stage2/nonholonomic_lateral");
+  if (taken & 2) stats_.count("stage2/nonholonomic_vertical");
+  if ((lateral > 0.0 && !(taken & 1)) || (vertical > 0.0 && !(taken & 2)))
+    stats_.count("stage2/nonholonomic_gated");
+  if (record_slots_ && !slot_records_.empty()) {
+    slot_records_.back().nonholonomic_lateral_sigma = (taken & 1) ? lateral : 0.0;
+    slot_records_.back().nonholonomic_vertical_sigma = (taken & 2) ? vertical : 0.0;
+  }
 }
 
 std::optional<double> MrioEkf::silentRadarSigma(const std::vector<SlotScan>& scans,
@@ -366,8 +388,11 @@ void MrioEkf::processSlot() {
 
   ScopedTimer update_timer(stats_, "filter_update");
   // The detector judges a 0.4 s window; the slot's own mean rate catches a turn starting inside it.
-  const bool slot_turning =
-      gyro_count_ > 0 && (gyro_sum_ / gyro_count_ - stage1_.gyroBias()).norm() > options_.standstill.max_rate;
+  const Eigen::Vector3d slot_rate = gyro_count_ > 0
+                                        ? Eigen::Vector3d(gyro_sum_ / gyro_count_ - stage1_.gyroBias())
+                                        : Eigen::Vector3d::Zero();
+  const bool slot_turning = gyro_count_ > 0 && slot_rate.norm() > options_.standstill.max_rate;
+  const double slot_yaw_rate = slot_rate.z();
   BiasAwareEkf::StandstillUpdate standstill;
   const bool quiet = standstill_.isQuiet(t_filter_) && !slot_turning;
   const bool settled = quiet && standstill_.isStatic(t_filter_);
@@ -430,6 +455,7 @@ void MrioEkf::processSlot() {
       accepted = stage2_2d_.updateSpeed(ego.v_b.x(), ego.cov(0, 0));
     }
     stats_.count(accepted ? "stage2/velocity_updates" : "stage2/velocity_gated");
+    if (ego.status == EgoVelocityResult::Status::kOk) applyNonHolonomic(ego, slot_yaw_rate);
   }
   if (baro_.enabled()) {
     applyBarometer();

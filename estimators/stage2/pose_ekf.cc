@@ -185,6 +185,23 @@ bool PoseEkf3d::updateHeight(double z, double variance, double gate_chi2) {
   return true;
 }
 
+int PoseEkf3d::updateNonHolonomic(double lateral_sigma, double vertical_sigma, double gate_chi2) {
+  int taken = 0;
+  const double sigmas[2] = {lateral_sigma, vertical_sigma};
+  for (int k = 0; k < 2; ++k) {
+    const int i = 4 + k;  // v_b.y, v_b.z
+    const double r = sigmas[k] * sigmas[k];
+    if (!(r > 0.0)) continue;
+    const double innovation = -x_(i);
+    if (gate_chi2 > 0.0 && innovation * innovation / (P_(i, i) + r) > gate_chi2) continue;
+    Eigen::Matrix<double, 1, kDim> H = Eigen::Matrix<double, 1, kDim>::Zero();
+    H(i) = 1.0;
+    update<1>(H, Eigen::Matrix<double, 1, 1>(innovation), Eigen::Matrix<double, 1, 1>(r));
+    taken |= 1 << k;
+  }
+  return taken;
+}
+
 void PoseEkf3d::updateZeroVelocity() {
   // A standstill is never gated out.
   applyVelocity(-x_.segment<3>(3),

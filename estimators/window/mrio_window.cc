@@ -99,6 +99,8 @@ void MrioWindow::collectFrontEnd() {
       in.baro_started = rec.baro_started;
       in.baro_offset = rec.baro_offset;
       in.baro_reference_sigma = rec.baro_reference_sigma;
+      in.nonholonomic_lateral_sigma = rec.nonholonomic_lateral_sigma;
+      in.nonholonomic_vertical_sigma = rec.nonholonomic_vertical_sigma;
       in.realtime = out;
       in.realtime.smoothed = false;
       // The front end refers a slot to the IMU sample it had propagated to: the latest one, or the

@@ -197,6 +197,13 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
   if (s.in.is_static)
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / options_.zero_velocity_sigma),
         {kPose, kSpeedBias});
+  if (!s.in.is_static && (s.in.nonholonomic_lateral_sigma > 0.0 || s.in.nonholonomic_vertical_sigma > 0.0)) {
+    // The ground-robot constraint where the front end took it: rows for v_b.y and v_b.z only.
+    Mat3 L = Mat3::Zero();
+    if (s.in.nonholonomic_lateral_sigma > 0.0) L(1, 1) = 1.0 / s.in.nonholonomic_lateral_sigma;
+    if (s.in.nonholonomic_vertical_sigma > 0.0) L(2, 2) = 1.0 / s.in.nonholonomic_vertical_sigma;
+    add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), L), {kPose, kSpeedBias});
+  }
   if (calibratesGyro(k)) {
     Eigen::Matrix<double, 6, 1> b0 = Eigen::Matrix<double, 6, 1>::Zero();
     b0.tail<3>() = s.gyro_mean;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 
 #include "common/temp_dir.h"
 #include "mrio/core/trajectory_metrics.h"
@@ -24,7 +25,8 @@ struct Case {
 /// The loop of these tests (seed 3, ~38 m) written to dir/loop.bag, and `estimators` run on it through
 /// `mrio compare`'s runner (runs under dir/runs, no plots).
 std::vector<CompareRow> runShortLoop(const std::filesystem::path& dir, const char* imu, const char* radars,
-                                     bool noise_free, std::vector<std::string> estimators) {
+                                     bool noise_free, std::vector<std::string> estimators,
+                                     const std::function<void(CompareRequest&)>& configure = {}) {
   sim::SimOptions o;
   o.scenario = "tunnel_loop";
   o.seed = 3;
@@ -40,6 +42,7 @@ std::vector<CompareRow> runShortLoop(const std::filesystem::path& dir, const cha
   req.out_dir = (dir / "runs").string();
   req.plots = false;
   req.config.estimators.mrio_window.max_solve_time_s = 10.0;  // iterations, not the load, bound it
+  if (configure) configure(req);
   return compareRuns(req);
 }
 
@@ -91,6 +94,41 @@ TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
     EXPECT_LT(ekf.rte_pct, dr.rte_pct);
   }
   EXPECT_LT(ekf.rmse_yaw_deg, dr.rmse_yaw_deg + 0.1);
+}
+
+// The ground-robot constraint (v_b.y = v_b.z = 0, NonHolonomicOptions) takes the radars' sideways
+// and vertical velocity noise out of the path, which is most of the error over 10 m segments. Both
+// MRIO estimators on the Pixhawk loop, with it (the default: the check passes this robot) and
+// without. Measured RTE: mrio-ekf 0.34 -> 0.24 %, mrio-window 0.43 -> 0.34 %; 2D 0.019 -> 0.021 m and
+// 0.032 -> 0.021 m. A constraint on the wrong axes or never taken leaves the RTE where it was
+// (bound: 0.85x), and it must not cost the plan view more than a centimetre.
+TEST(SimulatedLoop, TheGroundRobotConstraintLowersTheRelativeError) {
+  const test::TempDir tmp("mrio_sim_e2e_nonholonomic");
+  const std::vector<std::string> estimators = {"mrio-ekf", "mrio-window"};
+  const std::vector<CompareRow> with = runShortLoop(tmp.path() / "with", "pixhawk", "all", false, estimators);
+  const std::vector<CompareRow> without =
+      runShortLoop(tmp.path() / "without", "pixhawk", "all", false, estimators, [](CompareRequest& req) {
+        req.config.estimators.mrio_ekf.nonholonomic.mode = "off";
+        req.config.estimators.mrio_window.front_end.nonholonomic.mode = "off";
+      });
+  ASSERT_EQ(with.size(), 2u);
+  ASSERT_EQ(without.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    for (const CompareRow* r : {&with[i], &without[i]}) {
+      ASSERT_TRUE(r->run.ok) << r->estimator << ": " << r->run.error;
+      ASSERT_TRUE(r->errors.has_value()) << r->estimator << ": " << r->eval_error;
+    }
+    std::cout << with[i].estimator << ": RTE " << without[i].errors->rte_pct << " -> "
+              << with[i].errors->rte_pct << " %, 2D " << without[i].errors->rmse_2d << " -> "
+              << with[i].errors->rmse_2d << " m\n";
+    EXPECT_LT(with[i].errors->rte_pct, 0.85 * without[i].errors->rte_pct) << with[i].estimator;
+    EXPECT_LT(with[i].errors->rmse_2d, without[i].errors->rmse_2d + 0.01) << with[i].estimator;
+    bool applied = false;
+    for (const std::string& n : with[i].run.estimator_notes)
+      applied = applied ||
+                (n.find("ground-robot constraint") == 0 && n.find("that axis was off") == std::string::npos);
+    EXPECT_TRUE(applied) << with[i].estimator << ": no ground-robot note, or the check refused this robot";
+  }
 }
 
 // Exact sensors (no noise, bias, quantisation or AHRS error) leave only what the estimators do at

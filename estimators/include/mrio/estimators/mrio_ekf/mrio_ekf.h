@@ -16,6 +16,7 @@
 #include "mrio/estimators/common/barometer.h"
 #include "mrio/estimators/common/estimator_base.h"
 #include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/nonholonomic.h"
 #include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
@@ -33,6 +34,8 @@ struct MrioEkfOptions {
   Stage2Options stage2;
   StandstillOptions standstill;
   BaroOptions baro;  ///< barometric height into Stage II (3d), when the run has a pressure topic
+  /// Ground-robot constraint on Stage II's (3d) body velocity; 2d has it built in (speed along x).
+  NonHolonomicOptions nonholonomic;
   /// Scans of different radars within this span form one slot (one joint solve, motion
   /// compensated); a slot closes early once every radar is in. ~ one radar cycle.
   double slot_window_s = 0.095;
@@ -118,6 +121,9 @@ class MrioEkf : public EstimatorBase {
     bool baro_started = false;
     double baro_offset = 0.0;
     double baro_reference_sigma = 0.0;
+    /// > 0: the ground-robot constraint Stage II took here, v_b.y = 0 / v_b.z = 0 with this sigma [m/s]
+    double nonholonomic_lateral_sigma = 0.0;
+    double nonholonomic_vertical_sigma = 0.0;
   };
   /// Records every closed slot (off by default: costs a copy of the scans).
   void setRecordSlots(bool on) { record_slots_ = on; }
@@ -152,6 +158,9 @@ class MrioEkf : public EstimatorBase {
   /// At the initial standstill: drops the IMU's orientation for the run if it contradicts gravity;
   /// returns the note saying so (empty when it is kept).
   std::string checkAhrsAgainstGravity(Timestamp t);
+  /// The ground-robot constraint at a moving slot (3d): the check learns from the slot's radar
+  /// solve, then Stage II takes the axes it allows.
+  void applyNonHolonomic(const EgoVelocityResult& ego, double yaw_rate);
 
   MrioEkfOptions options_;
   Rig rig_;
@@ -162,6 +171,7 @@ class MrioEkf : public EstimatorBase {
   PoseEkf2d stage2_2d_;
   PoseEkf3d stage2_3d_;
   bool mode_3d_;
+  NonHolonomicCheck nonholonomic_;
 
   std::optional<BodyImu> last_imu_;
   Timestamp t_filter_ = 0;  ///< time the filters are propagated to

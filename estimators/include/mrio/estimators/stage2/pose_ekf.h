@@ -67,6 +67,10 @@ class PoseEkf3d {
   /// Radar ego-velocity; `v_b_predicted_at_measurement` as in Stage I (late slots).
   bool updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement);
   void updateZeroVelocity();
+  /// Ground-robot constraint (NonHolonomicOptions): v_b.y = 0 with lateral_sigma and v_b.z = 0 with
+  /// vertical_sigma (an axis with sigma <= 0 is left out), each chi-square gated at gate_chi2 (1 dof,
+  /// <= 0 off). Bit 0 of the result: lateral taken; bit 1: vertical taken.
+  int updateNonHolonomic(double lateral_sigma, double vertical_sigma, double gate_chi2);
   /// Starts the barometer's offset: its reading is the height plus b_h, b_h ~ N(0, sigma^2) now (the
   /// reference was taken here). Until then b_h is not propagated.
   void startBarometer(double sigma);

@@ -48,6 +48,9 @@ struct SlotInput {
   bool baro_started = false;
   double baro_offset = 0.0;
   double baro_reference_sigma = 0.0;
+  /// > 0: the ground-robot constraint the front end took here (MrioEkf::SlotRecord), v_b.y = 0 / v_b.z = 0
+  double nonholonomic_lateral_sigma = 0.0;
+  double nonholonomic_vertical_sigma = 0.0;
   std::optional<Eigen::Quaterniond> ahrs_q_wb;
   EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
   BodyImu imu;               ///< the IMU sample at the slot's time
