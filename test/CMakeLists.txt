@@ -42,4 +42,7 @@ if(TARGET mrio_node)
     set_tests_properties(LiveNode.${est}.OnAMasterMatchesTheOfflineRun PROPERTIES
       SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
   endforeach()
+  add_test(NAME LiveNode.mrio-batch.IsRefused
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ros/test_live_node.sh $<TARGET_FILE:mrio> $<TARGET_FILE:mrio_node> mrio-batch)
+  set_tests_properties(LiveNode.mrio-batch.IsRefused PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE)
 endif()

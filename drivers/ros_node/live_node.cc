@@ -41,6 +41,13 @@ LiveNode::LiveNode(ros::NodeHandle& nh, const LiveNodeOptions& options) : nh_(nh
   if (!options_.estimator.empty()) config_.estimator = options_.estimator;
   if (const std::string e = validate(config_.estimators); !e.empty())
     throw std::runtime_error(config_.source + ": " + e);
+  if (!estimatorRunsLive(config_.estimator))
+    throw std::invalid_argument(
+        config_.estimator +
+        " smooths a whole recording once it has ended and cannot run live; on the robot "
+        "use mrio-window (fixed lag) or mrio-ekf, and smooth the recorded bag afterwards "
+        "with `mrio run BAG -e " +
+        config_.estimator + "`");
   if (!(options_.max_delay_s >= 0.0) || !(options_.probe_s >= 0.0) || !(options_.probe_timeout_s > 0.0))
     throw std::invalid_argument("~max_delay, ~probe and ~probe_timeout must be >= 0 (timeout > 0)");
   odom_pub_ = nh_.advertise<nav_msgs::Odometry>("mrio/odometry", 100);

@@ -27,38 +27,59 @@ std::string validate(const EstimatorSettings& s) {
 
 namespace {
 using Maker = std::function<std::unique_ptr<Estimator>(const EstimatorSettings&, const Rig&)>;
-const std::map<std::string, Maker>& registry() {
-  static const std::map<std::string, Maker> makers = {
-      {"mrio-ekf",
-       [](const EstimatorSettings& s, const Rig& rig) { return std::make_unique<MrioEkf>(s.mrio_ekf, rig); }},
-      {"dead-reckoning",
-       [](const EstimatorSettings& s, const Rig& rig) {
+struct Entry {
+  Maker make;
+  bool live = true;  ///< runs on streamed input; false: needs the whole recording first
+};
+const std::map<std::string, Entry>& registry() {
+  static const std::map<std::string, Entry> entries = {
+      {"mrio-ekf", {[](const EstimatorSettings& s, const Rig& rig) {
+         return std::make_unique<MrioEkf>(s.mrio_ekf, rig);
+       }}},
+      {"dead-reckoning", {[](const EstimatorSettings& s, const Rig& rig) {
          return std::make_unique<RadarGyroDeadReckoning>(s.dead_reckoning, rig);
-       }},
+       }}},
       {"ekf-rio",
-       [](const EstimatorSettings& s, const Rig& rig) { return std::make_unique<EkfRio>(s.ekf_rio, rig); }},
-      {"mrio-window", [](const EstimatorSettings& s,
-                         const Rig& rig) { return std::make_unique<MrioWindow>(s.mrio_window, rig); }},
+       {[](const EstimatorSettings& s, const Rig& rig) { return std::make_unique<EkfRio>(s.ekf_rio, rig); }}},
+      {"mrio-window", {[](const EstimatorSettings& s, const Rig& rig) {
+         return std::make_unique<MrioWindow>(s.mrio_window, rig);
+       }}},
+      // Offline smoothing of a recording: mrio-window's options, the whole run solved at its end.
+      {"mrio-batch",
+       {[](const EstimatorSettings& s, const Rig& rig) {
+          WindowOptions o = s.mrio_window;
+          o.batch = true;
+          return std::make_unique<MrioWindow>(o, rig);
+        },
+        false}},
   };
-  return makers;
+  return entries;
 }
 }  // namespace
 
 std::vector<std::string> availableEstimators() {
   std::vector<std::string> names;
-  for (const auto& [name, maker] : registry()) names.push_back(name);
+  for (const auto& [name, entry] : registry()) names.push_back(name);
   return names;
 }
 
-std::unique_ptr<Estimator> createEstimator(const std::string& name, const EstimatorSettings& settings,
-                                           const Rig& rig) {
+namespace {
+const Entry& entry(const std::string& name) {
   const auto it = registry().find(name);
   if (it == registry().end()) {
     std::string list;
     for (const auto& n : availableEstimators()) list += (list.empty() ? "" : ", ") + n;
     throw std::invalid_argument("unknown estimator '" + name + "' (available: " + list + ")");
   }
-  return it->second(settings, rig);
+  return it->second;
+}
+}  // namespace
+
+bool estimatorRunsLive(const std::string& name) { return entry(name).live; }
+
+std::unique_ptr<Estimator> createEstimator(const std::string& name, const EstimatorSettings& settings,
+                                           const Rig& rig) {
+  return entry(name).make(settings, rig);
 }
 
 }  // namespace mrio

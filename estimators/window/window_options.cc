@@ -27,7 +27,6 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("reintegrate_accel_bias", o.reintegrate_accel_bias);
   v.field("reintegrate_gyro_bias", o.reintegrate_gyro_bias);
   v.field("marginalization_eps", o.marginalization_eps);
-  v.field("batch", o.batch);
   v.field("batch_max_iterations", o.batch_max_iterations);
   v.field("batch_max_solve_time_s", o.batch_max_solve_time_s);
 }

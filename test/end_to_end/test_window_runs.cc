@@ -101,8 +101,9 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
        {"window/slot_time_mismatch", "window/solves_failed", "window/marginalization_failed"})
     EXPECT_EQ(summary.find(bad), std::string::npos) << bad;
   EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
-  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.057 m, 3D ATE 0.18 m, RTE 0.35 %, accel bias
-  // RMS 0.048 m/s^2 after 40 s; mrio-ekf 0.055 m, 0.17 m, 0.34 %, 0.033 m/s^2 (with the zero-Doppler
+  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.035 m, 3D ATE 0.18 m, RTE 0.28 %, accel bias
+  // RMS 0.048 m/s^2 after 40 s; mrio-ekf 0.037 m, 0.15 m, 0.23 %, 0.033 m/s^2 (before the ground-robot
+  // constraint, session 12: 0.057 / 0.18 / 0.35 % and 0.055 / 0.17 / 0.34 %; with the zero-Doppler
   // bin kept as reported, before session 8: 0.035 / 0.029 m 2D, the rest within 0.01; before the window's
   // AHRS weighting and bias-rate state, session 7: 0.034 m, 0.28 m, 0.49 %, 0.024 m/s^2). (Before the
   // window's gauge moved into its prior, session 4: 0.036 m, 0.17 m, 0.34 %; on this short loop the carried
@@ -135,22 +136,23 @@ TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
   EXPECT_LT(bias_rms[1], 0.8 * bias_rms[0]);
 }
 
-// batch: after the run every slot in one problem, initialised from the fixed-lag smoother. The
-// same loop; measured: 2D 0.055 m, 3D 0.073 m, RTE 0.25 % (fixed lag 0.057 / 0.18 / 0.35). Bounds
+// mrio-batch: after the run every slot in one problem, initialised from the fixed-lag smoother. The
+// same loop; measured: 2D 0.041 m, 3D 0.052 m, RTE 0.17 % (fixed lag 0.035 / 0.18 / 0.28; before the
+// ground-robot constraint 0.055 / 0.073 / 0.25 and 0.057 / 0.18 / 0.35). Bounds
 // ~2.5x those: tighter in 3D than the fixed lag's, as the whole run's height is solved at once; and
 // the batch is what trajectory.tum holds (its note and one smoothed state per slot).
-TEST(SimulatedLoop, MrioWindowBatchSmoothsTheWholeRun) {
+TEST(SimulatedLoop, MrioBatchSmoothsTheWholeRun) {
   const test::TempDir tmp("mrio_window_batch_e2e");
   const std::filesystem::path& dir = tmp.path();
-  CompareRequest req = loopRequest(writeLoopBag(dir), dir, {"mrio-window"});
-  req.config.estimators.mrio_window.batch = true;
+  const CompareRequest req = loopRequest(writeLoopBag(dir), dir, {"mrio-batch"});
   const std::vector<CompareRow> rows = compareRuns(req);
   ASSERT_EQ(rows.size(), 1u);
   const CompareRow& r = rows[0];
   ASSERT_TRUE(r.run.ok) << r.run.error;
+  EXPECT_EQ(r.estimator, "mrio-batch");
   ASSERT_TRUE(r.errors.has_value()) << r.eval_error;
-  std::cout << "mrio-window batch: 2D RMSE " << r.errors->rmse_2d << " m, 3D ATE " << r.errors->ate_3d
-            << " m, RTE " << r.errors->rte_pct << " %\n";
+  std::cout << "mrio-batch: 2D RMSE " << r.errors->rmse_2d << " m, 3D ATE " << r.errors->ate_3d << " m, RTE "
+            << r.errors->rte_pct << " %\n";
   std::ifstream summary_file(r.run.summary_path);
   const std::string summary((std::istreambuf_iterator<char>(summary_file)), std::istreambuf_iterator<char>());
   EXPECT_NE(summary.find("batch: every slot in one problem"), std::string::npos);

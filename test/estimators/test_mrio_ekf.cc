@@ -789,6 +789,14 @@ TEST(MrioEkf, FactoryRejectsUnknownEstimatorListingTheKnownOnes) {
   }
   const std::vector<std::string> names = availableEstimators();
   EXPECT_NE(std::find(names.begin(), names.end(), "mrio-ekf"), names.end());
+  // Every estimator but the offline smoother can run live; each reports its own name.
+  EXPECT_THROW(estimatorRunsLive("mrio-kalman"), std::invalid_argument);
+  for (const std::string& name : names) {
+    const std::unique_ptr<Estimator> est = createEstimator(name, defaults, rig);
+    EXPECT_EQ(est->name(), name);
+    EXPECT_EQ(estimatorRunsLive(name), name != "mrio-batch") << name;
+  }
+  EXPECT_NE(std::find(names.begin(), names.end(), "mrio-batch"), names.end());
   // A rig without radars, and invalid options, are refused at construction.
   EXPECT_THROW(createEstimator("mrio-ekf", defaults, Rig{}), std::invalid_argument);
   EstimatorSettings bad;

@@ -3,6 +3,7 @@
 # then check its trajectory against the same estimator run offline on the same bag (`mrio run`):
 # live and recorded input must give the same estimate, and the ground truth bounds both.
 # usage: test_live_node.sh MRIO MRIO_NODE ESTIMATOR ; exit 77 (skipped) without roscore / rosbag.
+# ESTIMATOR mrio-batch checks instead that the node refuses it (it needs the whole recording).
 set -euo pipefail
 MRIO=$1 NODE=$2 EST=$3
 PY=/usr/bin/python3
@@ -32,6 +33,16 @@ pgids+=($core)
 online() { "$PY" -c "import rosgraph,sys; sys.exit(0 if rosgraph.is_master_online() else 1)" 2>/dev/null; }
 for _ in $(seq 150); do online && break; kill -0 "$core" 2>/dev/null || fail "roscore exited"; sleep 0.2; done
 online || fail "no master on port $PORT after 30 s"
+
+# An estimator that needs the whole recording is refused at start, with what to do instead.
+if [ "$EST" = mrio-batch ]; then
+  rc=0
+  timeout 60 "$NODE" _estimator:="$EST" _output_dir:="$WORK/live" __name:=mrio_test >"$WORK/node.log" 2>&1 || rc=$?
+  { [ "$rc" -ne 0 ] && [ "$rc" -ne 124 ]; } || fail "mrio_node did not refuse $EST (exit $rc)"
+  grep -q "cannot run live" "$WORK/node.log" || fail "the node's log does not say why it refused $EST"
+  echo "mrio_node refused $EST (exit $rc): $(grep -o "$EST smooths[^;]*" "$WORK/node.log" | head -1)"
+  exit 0
+fi
 
 # ~max_delay only matters for a silent topic (the simulated radars send empty clouds): 10 s of header
 # time leaves a loaded CI machine room, where per-topic connections drain at different speeds.

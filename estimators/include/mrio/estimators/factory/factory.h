@@ -26,6 +26,9 @@ void visitOptions(OptionsVisitor& v, EstimatorSettings& s);
 std::string validate(const EstimatorSettings& s);
 
 std::vector<std::string> availableEstimators();
+/// False for an estimator that needs the whole recording before its output (mrio-batch). Throws
+/// std::invalid_argument for an unknown name, as createEstimator does.
+bool estimatorRunsLive(const std::string& name);
 /// Throws std::invalid_argument naming the estimator and listing the available ones.
 std::unique_ptr<Estimator> createEstimator(const std::string& name, const EstimatorSettings& settings,
                                            const Rig& rig);

@@ -2,8 +2,9 @@
 // `mrio-window` = the MRIO EKF front end + the Ceres sliding-window back end. The front end runs
 // on every measurement and gives the real-time output; every radar slot becomes a window slot
 // initialised from the front end, and each slot leaves the window smoothed (output `smoothed`).
-// Outputs: real-time ones in time order, smoothed ones in time order, interleaved (with `batch`,
-// the smoothed ones all at the end).
+// Outputs: real-time ones in time order, smoothed ones in time order, interleaved.
+// `mrio-batch` is the same with WindowOptions::batch: after the recording, every slot in one problem,
+// initialised from the fixed-lag smoother; its smoothed outputs all come at the end.
 #include <optional>
 #include <vector>
 
@@ -18,7 +19,7 @@ namespace mrio {
 class MrioWindow : public EstimatorBase {
  public:
   MrioWindow(const WindowOptions& options, const Rig& rig);  ///< throws on invalid options
-  std::string name() const override { return "mrio-window"; }
+  std::string name() const override { return batch_ ? "mrio-batch" : "mrio-window"; }
   bool emitsSmoothed() const override { return true; }
   void addImu(const ImuSample& imu) override;
   void addRadarScan(const RadarScan& scan) override;

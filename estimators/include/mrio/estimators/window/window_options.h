@@ -78,9 +78,9 @@ struct WindowOptions {
   double reintegrate_accel_bias = 0.05;  ///< [m/s^2] re-integrate when the bias moved this far
   double reintegrate_gyro_bias = 0.002;  ///< [rad/s]
   double marginalization_eps = 1e-10;    ///< relative eigenvalue floor of the prior
-  /// Offline (a recording, not the robot): after the run every slot goes into one problem (sparse
-  /// Cholesky), initialised from the fixed-lag smoother, and trajectory.tum comes from that. No
-  /// streamed corrections: the fixed-lag output's jumps at solve boundaries are gone.
+  /// `mrio-batch` (set by the factory, not a config key): offline, after the run every slot goes into
+  /// one problem (sparse Cholesky), initialised from the fixed-lag smoother, and the smoothed output
+  /// comes from that. No streamed corrections: the fixed-lag output's jumps at solve boundaries are gone.
   bool batch = false;
   int batch_max_iterations = 20;
   double batch_max_solve_time_s = 120.0;
