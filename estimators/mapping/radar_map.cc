@@ -5,7 +5,10 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
+#include <array>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <stdexcept>
 
 namespace mrio {
@@ -25,22 +28,35 @@ void RadarMap::add(const Pose3& T_wb, const std::vector<Eigen::Vector3f>& points
 }
 
 std::vector<Eigen::Vector3f> RadarMap::downsampled() const {
-  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-  cloud->reserve(points_w_.size());
-  for (const auto& x : points_w_) cloud->push_back(pcl::PointXYZ(x.x(), x.y(), x.z()));
-  pcl::PointCloud<pcl::PointXYZ> out;
-  if (options_.voxel_size > 0.0 && !cloud->empty()) {
+  std::vector<Eigen::Vector3f> result;
+  if (!(options_.voxel_size > 0.0) || points_w_.empty()) {
+    result = points_w_;
+    return result;
+  }
+  // PCL's VoxelGrid indexes voxels with 32-bit integers over the cloud's bounding box and, where they
+  // would overflow (a 1 km run at 0.1 m voxels), returns the cloud unfiltered. Its voxels sit on a
+  // global grid (multiples of the leaf), so tiles of kTile^3 voxels on that grid filter the same.
+  constexpr double kTile = 1024.0;
+  const double tile = options_.voxel_size * kTile;
+  std::map<std::array<long long, 3>, pcl::PointCloud<pcl::PointXYZ>::Ptr> tiles;
+  for (const Eigen::Vector3f& x : points_w_) {
+    if (!x.allFinite()) continue;
+    const std::array<long long, 3> key = {static_cast<long long>(std::floor(x.x() / tile)),
+                                          static_cast<long long>(std::floor(x.y() / tile)),
+                                          static_cast<long long>(std::floor(x.z() / tile))};
+    auto& cloud = tiles[key];
+    if (!cloud) cloud.reset(new pcl::PointCloud<pcl::PointXYZ>);
+    cloud->push_back(pcl::PointXYZ(x.x(), x.y(), x.z()));
+  }
+  const float leaf = static_cast<float>(options_.voxel_size);
+  for (const auto& [key, cloud] : tiles) {
     pcl::VoxelGrid<pcl::PointXYZ> grid;
     grid.setInputCloud(cloud);
-    const float leaf = static_cast<float>(options_.voxel_size);
     grid.setLeafSize(leaf, leaf, leaf);
+    pcl::PointCloud<pcl::PointXYZ> out;
     grid.filter(out);
-  } else {
-    out = *cloud;
+    for (const auto& q : out) result.emplace_back(q.x, q.y, q.z);
   }
-  std::vector<Eigen::Vector3f> result;
-  result.reserve(out.size());
-  for (const auto& q : out) result.emplace_back(q.x, q.y, q.z);
   return result;
 }
 

@@ -145,6 +145,26 @@ TEST(RadarMap, VoxelDownsamplesToCentroids) {
   EXPECT_EQ(map.rawSize(), 80u);
 }
 
+// A long run's map: its bounding box at 0.05 m voxels (2 km x 1 km x 100 m) has more voxels than
+// 32-bit indices hold, where PCL's VoxelGrid alone returns the cloud unfiltered (with a warning).
+// Two points in each voxel along a 2 km line, and one lone point at each far corner: every voxel
+// comes out once.
+TEST(RadarMap, VoxelDownsamplesAMapTooLargeForOneVoxelGrid) {
+  MapOptions o;
+  o.voxel_size = 0.05;
+  RadarMap map(o);
+  std::vector<Eigen::Vector3f> pts;
+  constexpr int kVoxels = 40000;
+  for (int i = 0; i < kVoxels; ++i)
+    for (const float f : {0.0125f, 0.0375f}) pts.emplace_back(0.05f * i + f, 0.025f, 0.025f);
+  pts.emplace_back(0.025f, 1000.025f, 0.025f);
+  pts.emplace_back(0.025f, 0.025f, 100.025f);
+  map.add(Pose3{}, pts);
+  const std::vector<Eigen::Vector3f> out = map.downsampled();
+  EXPECT_EQ(map.rawSize(), 2u * kVoxels + 2u);
+  EXPECT_EQ(out.size(), static_cast<std::size_t>(kVoxels) + 2u);
+}
+
 TEST(RadarMap, DisabledMapKeepsNothing) {
   MapOptions o;
   o.enabled = false;
