@@ -2,7 +2,7 @@
 // The ground-robot motion constraint: a wheeled or tracked body does not slide sideways or move
 // vertically, so v_b.y = 0 and v_b.z = 0 are pseudo-measurements (a few cm/s of skid in turns and of
 // floor bumps are what their sigmas allow). The radars measure v_b.y and v_b.z only as noisily as
-// v_b.x; the constraint takes that noise out of the path, and with it most of the error over 10 m.
+// v_b.x; the constraint takes that noise out of the path, and with it a share of the error over 10 m.
 // Whether the platform is a ground robot is checked, not assumed: the radar's own sideways and
 // vertical body velocity must fit the constraint (a handheld rig, a legged robot or a body frame
 // whose x is not forward fails the check and the constraint stays off, with a note).
