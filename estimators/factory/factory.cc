@@ -59,7 +59,7 @@ const std::map<std::string, Entry>& registry() {
 
 std::vector<std::string> availableEstimators() {
   std::vector<std::string> names;
-  for (const auto& [name, entry] : registry()) names.push_back(name);
+  for (const auto& [name, e] : registry()) names.push_back(name);
   return names;
 }
 

@@ -40,7 +40,6 @@ class NonHolonomicCheck {
   /// The sigma to apply now on the lateral (axis 1) or vertical (axis 2) body velocity; 0: not now.
   double sigma(int axis, double yaw_rate) const;
   bool active(int axis) const;
-  int judgedSlots() const { return slots_; }
   double meanNis(int axis) const { return mean_nis_[axis - 1]; }
   /// The run-summary line: what was applied, or why not.
   std::string note(long long lateral_taken, long long vertical_taken, long long gated) const;
