@@ -28,11 +28,8 @@ void RadarMap::add(const Pose3& T_wb, const std::vector<Eigen::Vector3f>& points
 }
 
 std::vector<Eigen::Vector3f> RadarMap::downsampled() const {
+  if (!(options_.voxel_size > 0.0) || points_w_.empty()) return points_w_;
   std::vector<Eigen::Vector3f> result;
-  if (!(options_.voxel_size > 0.0) || points_w_.empty()) {
-    result = points_w_;
-    return result;
-  }
   // PCL's VoxelGrid indexes voxels with 32-bit integers over the cloud's bounding box and, where they
   // would overflow (a 1 km run at 0.1 m voxels), returns the cloud unfiltered. Its voxels sit on a
   // global grid (multiples of the leaf), so tiles of kTile^3 voxels on that grid filter the same.

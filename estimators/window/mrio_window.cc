@@ -9,13 +9,24 @@
 #include "mrio/estimators/common/doppler_bins.h"
 
 namespace mrio {
+namespace {
+
+/// The fixed-lag smoother's options. Under mrio-batch its states only initialise the batch, so
+/// they are handed out as solved: the output blend would shift the guesses by its offset.
+WindowOptions fixedLagOptions(const WindowOptions& options) {
+  WindowOptions o = options;
+  if (o.batch) o.output_blend_s = 0.0;
+  return o;
+}
+
+}  // namespace
 
 MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
     : rig_(rig),
       front_(validatedOptions(options, "mrio-window options").front_end, rig),
       imu_frontend_(rig.T_bi),
       window_options_(options),
-      window_(options, rig),
+      window_(fixedLagOptions(options), rig),
       known_bin_(rig.radars.size(), 0.0),
       zero_seen_(rig.radars.size(), 0) {
   front_.setRecordSlots(true);

@@ -4,6 +4,7 @@
 #include <ceres/solver.h>
 
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 #include <utility>
 
@@ -346,6 +347,7 @@ void SlidingWindow::solve() {
                       (options_.linear_solver == "auto" && size() > options_.sparse_above_slots);
   so.linear_solver_type = sparse ? ceres::SPARSE_NORMAL_CHOLESKY : ceres::DENSE_NORMAL_CHOLESKY;
   so.max_num_iterations = options_.max_iterations;
+  so.initial_trust_region_radius = options_.initial_trust_region_radius;
   so.max_solver_time_in_seconds = options_.max_solve_time_s;
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
@@ -404,10 +406,12 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
     SmoothedSlot out{outputOf(s, nullptr)};
     prior_.reset();
     slots_.pop_front();
+    handed_out_ = true;
     return out;
   }
   const Vec3 accel_bias_var = result.marginalized_cov.diagonal().segment<3>(6 + 3);
   SmoothedSlot out{outputOf(s, &accel_bias_var)};
+  handed_out_ = true;
   prior_ = std::move(result);
   slots_.pop_front();
   stats_.count("window/marginalized");
@@ -417,7 +421,7 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
 std::vector<SmoothedSlot> SlidingWindow::update() {
   std::vector<SmoothedSlot> out;
   if (new_since_solve_ < options_.solve_every_slots) return out;
-  solve();
+  solveContinuous();
   while (slots_.size() >= 2 && toSeconds(slots_.back().in.t - slots_.front().in.t) > options_.window_s)
     out.push_back(marginalizeOldest());
   return out;
@@ -426,16 +430,38 @@ std::vector<SmoothedSlot> SlidingWindow::update() {
 std::vector<SmoothedSlot> SlidingWindow::flush() {
   std::vector<SmoothedSlot> out;
   if (slots_.empty()) return out;
-  solve();
+  solveContinuous();
   for (const Slot& s : slots_) out.push_back({outputOf(s, nullptr)});
   slots_.clear();
   prior_.reset();
   return out;
 }
 
+void SlidingWindow::solveContinuous() {
+  if (!handed_out_ || !(options_.output_blend_s > 0.0) || slots_.empty()) {
+    solve();
+    return;
+  }
+  const Vec3 before = posePos(slots_.front().pose.data());
+  solve();
+  const Timestamp t = slots_.front().in.t;
+  output_offset_ = outputOffsetAt(t);
+  Vec3 correction = posePos(slots_.front().pose.data()) - before;
+  // A barometer's height is absolute: its corrections go straight into the output.
+  if (slots_.front().has_baro) correction.z() = 0.0;
+  output_offset_ -= correction;
+  output_offset_t_ = t;
+}
+
+Eigen::Vector3d SlidingWindow::outputOffsetAt(Timestamp t) const {
+  if (!(options_.output_blend_s > 0.0)) return Vec3::Zero();
+  return output_offset_ * std::exp(-toSeconds(t - output_offset_t_) / options_.output_blend_s);
+}
+
 EstimatorOutput SlidingWindow::outputOf(const Slot& s, const Vec3* accel_bias_var) const {
   EstimatorOutput o = s.in.realtime;
   o.state = stateOf(s);
+  o.state.p_wb += outputOffsetAt(s.in.t);  // zero until a solve after the first hand-out
   if (accel_bias_var) o.state.accel_bias_var = *accel_bias_var;
   o.smoothed = true;
   return o;

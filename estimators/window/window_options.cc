@@ -22,8 +22,10 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("zero_rate_sigma", o.zero_rate_sigma);
   v.choice("linear_solver", o.linear_solver, {"auto", "dense_normal_cholesky", "sparse_normal_cholesky"});
   v.field("sparse_above_slots", o.sparse_above_slots);
+  v.field("initial_trust_region_radius", o.initial_trust_region_radius);
   v.field("max_iterations", o.max_iterations);
   v.field("max_solve_time_s", o.max_solve_time_s);
+  v.field("output_blend_s", o.output_blend_s);
   v.field("reintegrate_accel_bias", o.reintegrate_accel_bias);
   v.field("reintegrate_gyro_bias", o.reintegrate_gyro_bias);
   v.field("marginalization_eps", o.marginalization_eps);
@@ -52,7 +54,9 @@ std::string WindowOptions::validate() const {
       linear_solver != "sparse_normal_cholesky")
     return "linear_solver must be auto, dense_normal_cholesky or sparse_normal_cholesky";
   if (sparse_above_slots < 1) return "sparse_above_slots must be >= 1";
+  if (!(initial_trust_region_radius > 0.0)) return "initial_trust_region_radius must be > 0";
   if (max_iterations < 1) return "max_iterations must be >= 1";
+  if (!(output_blend_s >= 0.0)) return "output_blend_s must be >= 0 (0: no blending)";
   if (!(max_solve_time_s > 0.0)) return "max_solve_time_s must be > 0";
   if (!(reintegrate_accel_bias > 0.0) || !(reintegrate_gyro_bias > 0.0))
     return "reintegrate thresholds must be > 0";

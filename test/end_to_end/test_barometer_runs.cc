@@ -65,9 +65,10 @@ TEST(SimulatedSlope, ABarometerHoldsTheHeightOfBothMrioEstimators) {
   const std::vector<CompareRow> with = run(true), without = run(false);
   ASSERT_EQ(with.size(), 2u);
   ASSERT_EQ(without.size(), 2u);
-  // Measured: mrio-ekf 0.172 -> 0.065 m, mrio-window 0.149 -> 0.036 m; 2D 0.064 -> 0.062 m and
-  // 0.097 -> 0.104 m. The bounds are ~1.7x the barometer's figures and well under the figures without
-  // it; an update of the wrong sign, or one the filter never takes, ends above them.
+  // Measured: mrio-ekf 0.172 -> 0.065 m, mrio-window 0.196 -> 0.042 m; 2D 0.064 -> 0.062 m and
+  // 0.076 -> 0.093 m (window before session 13's converged solves: 0.149 -> 0.036, 0.097 -> 0.104). The
+  // bounds are ~1.7x the barometer's figures and well under the figures without it; an update of the wrong
+  // sign, or one the filter never takes, ends above them.
   const double max_vertical[] = {0.11, 0.065};
   for (std::size_t i = 0; i < 2; ++i) {
     for (const CompareRow* r : {&with[i], &without[i]}) {

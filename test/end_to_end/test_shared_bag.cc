@@ -119,5 +119,26 @@ TEST_F(SharedBag, TheBarometerHoldsTheHeight) {
   EXPECT_TRUE(noted);
 }
 
+// Issue 5: the smoother closes the loop closer than its front end. Measured end error 3D: mrio-ekf
+// 0.405 m, mrio-window 0.189 m (2D 0.066 and 0.117 m). Its height comes from the barometer in both;
+// the window also refines the tilt with it. Blending the barometer's height corrections out of the
+// output like the others (a bug once, caught by measuring) left it 0.544 m off, above the filter.
+TEST_F(SharedBag, MrioWindowEndsCloserThanItsFrontEndIn3D) {
+  ASSERT_TRUE(result_.ok) << result_.error;
+  RunRequest req;
+  req.bag = test::demoBag();
+  req.config = loadRunConfig(test::sourceFile("config/ti_mmwave_demo.yaml"));
+  req.config.estimator = "mrio-window";
+  req.config.estimators.mrio_window.max_solve_time_s = 10.0;  // iterations, not the load, bound it
+  req.out_dir = out_dir_ + "_window";
+  const RunResult window = runBag(req);
+  ASSERT_TRUE(window.ok) << window.error;
+  const ClosedLoopError ekf = closedLoop(readTum(out_dir_ + "/trajectory.tum"));
+  const ClosedLoopError win = closedLoop(readTum(req.out_dir + "/trajectory.tum"));
+  std::cout << "closed loop 3D: mrio-ekf " << ekf.error_3d << " m, mrio-window " << win.error_3d << " m\n";
+  EXPECT_LT(win.error_3d, 0.7 * ekf.error_3d);
+  EXPECT_LT(win.error_2d, 0.2);
+}
+
 }  // namespace
 }  // namespace mrio

@@ -265,7 +265,8 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   o.ahrs_tilt_sigma = 0.0;    // no AHRS: tilt and bias are told apart by the turning alone
   SlidingWindow w(o, rig);
   SlotFeeder feed(sc, rig, 3);
-  const int slots = 300;  // 30 s, 1.5 turns
+  // 90 s, 4.5 turns: converged solves take longer from this cold start than capped ones did (30 s).
+  const int slots = 900;
   std::vector<SmoothedSlot> out;
   for (int k = 0; k < slots; ++k) {
     feed.add(w, k);
@@ -274,18 +275,22 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   ASSERT_GT(out.size(), 200u);
   const NavState& last = out.back().output.state;
   const double t = toSeconds(last.t);
-  // Started from zero biases (0.15 m/s^2 and 1.2e-2 rad/s off). Accel bias and the horizontal
-  // gyro bias are seen through gravity as the yaw rate varies: measured 5e-4 m/s^2 (the ramp is
-  // what the bias-rate state models; 6e-3 without it, which this bound rejects) and 4e-5 rad/s
-  // here; a sign error or a dropped bias term leaves them where they started.
+  // Started from zero biases (0.15 m/s^2 and 1.2e-2 rad/s off, 4.2e-3 of it horizontal). Accel bias
+  // and the horizontal gyro bias are seen through gravity as the yaw rate varies: measured 1.4e-3
+  // m/s^2 (the ramp is what the bias-rate state models; 6e-3 without it, which this bound rejects)
+  // and 8.4e-5 rad/s at 87 s; a sign error or a dropped bias term leaves them where they started.
+  // (With solves capped at 6 iterations, before session 13, 30 s gave 5e-4 and 4e-5; converged, 30 s
+  // give 2.6e-4 rad/s, falling as ~1/t. On the 20 simulated runs, which start on a standstill, the
+  // bias errors after the first minute did not change.)
   EXPECT_LT((last.accel_bias - sc.accelBias(t)).norm(), 2e-3) << last.accel_bias.transpose();
   // The ramp itself (measured within 1e-4 m/s^2/s per axis of the scenario's).
   const Eigen::Map<const Vec3> rate(w.slots().front().accel_bias_rate.data());
   EXPECT_LT((rate - sc.b_a_rate).norm(), 5e-4) << rate.transpose();
   EXPECT_LT((last.gyro_bias - sc.b_g).head<2>().norm(), 1.5e-4) << last.gyro_bias.transpose();
   // The yaw-rate bias only through the Doppler lever arms (0.2 m, 3 cm/s noise): 30 s resolve it
-  // to ~2e-3 rad/s (1 sigma) by that argument, from 1.2e-2 at the start (measured here 3e-5, with
-  // its many points per slot); standstills do better in real runs.
+  // to ~2e-3 rad/s (1 sigma) by that argument, from 1.2e-2 at the start (measured here 1.3e-3 at 87
+  // s; 4.4e-3 at 30 s, and 3e-5 there with solves capped at 6 iterations); standstills do better in
+  // real runs.
   EXPECT_LT(std::abs(last.gyro_bias.z() - sc.b_g.z()), 6e-3) << last.gyro_bias.transpose();
   const Vec3 up_est = last.q_wb.conjugate() * Vec3::UnitZ(), up_true = sc.R(t).transpose() * Vec3::UnitZ();
   EXPECT_LT((up_est - up_true).norm(), 0.005);  // tilt: what the accel bias would corrupt

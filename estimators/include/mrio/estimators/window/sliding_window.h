@@ -125,6 +125,11 @@ class SlidingWindow {
   /// it has), and where each kind sits in that list (-1: absent).
   std::vector<MarginalBlock> blocksOf(Slot& s) const;
   std::array<int, 4> kindPositions(const Slot& s, int offset) const;
+  /// solve(), keeping the output continuous (options_.output_blend_s): the correction of the oldest
+  /// slot, once slots before it were handed out, goes into the output offset.
+  void solveContinuous();
+  /// The output offset decayed to time t (zero without blending).
+  Eigen::Vector3d outputOffsetAt(Timestamp t) const;
   EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
   NavState stateOf(const Slot& s) const;
 
@@ -138,6 +143,10 @@ class SlidingWindow {
   std::optional<MarginalizationResult> prior_;
   std::int64_t next_id_ = 0;
   int new_since_solve_ = 0;
+  bool handed_out_ = false;  ///< a slot has left the window
+  /// [m] world-frame offset added to handed-out positions, as of output_offset_t_ (decays after).
+  Eigen::Vector3d output_offset_ = Eigen::Vector3d::Zero();
+  Timestamp output_offset_t_ = 0;
   std::vector<double> solve_times_;
   RunStats stats_;
 };

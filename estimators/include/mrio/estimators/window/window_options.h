@@ -73,8 +73,24 @@ struct WindowOptions {
   // Solver
   std::string linear_solver = "auto";  ///< dense_normal_cholesky | sparse_normal_cholesky | auto
   int sparse_above_slots = 8;          ///< auto: sparse Cholesky (SuiteSparse) for longer windows
-  int max_iterations = 6;
+  /// Ceres' first trust-region radius (its default: 1e4). Each solve starts at the previous
+  /// solve's answer plus the front end's guesses for the new slots, so near its minimum, where
+  /// Gauss-Newton steps are right at once; Levenberg-Marquardt still shrinks the radius after a step
+  /// that fails. From the default radius it spent its iterations growing it: on the demo loop
+  /// (uncapped) 7.8 -> 1.4 iterations per solve and median solve 5.9 -> 1.9 ms, same trajectory.
+  double initial_trust_region_radius = 1e8;
+  /// Caps; solves now converge well inside them (the run note counts those that did not).
+  int max_iterations = 10;
   double max_solve_time_s = 0.02;
+  /// [s] > 0: the smoothed output stays continuous. Each solve also corrects the oldest slot still
+  /// in the window, whose predecessors have already been handed out, which would put a step of that
+  /// correction into the output (millimetres, but systematic: on a Pixhawk loop the oldest slot was
+  /// pushed up by 0.12 m over 40 s of turns). The output takes the step out and lets the offset
+  /// decay over this time, so relative motion comes from the smoother's increments and the absolute
+  /// position returns to the smoother's estimate. With a barometer, height corrections are not
+  /// blended (they are absolute: blended, the shared handheld bag ended 0.54 m off in 3D, not 0.19).
+  /// 0: each slot as the solve that hands it out says.
+  double output_blend_s = 60.0;
   double reintegrate_accel_bias = 0.05;  ///< [m/s^2] re-integrate when the bias moved this far
   double reintegrate_gyro_bias = 0.002;  ///< [rad/s]
   double marginalization_eps = 1e-10;    ///< relative eigenvalue floor of the prior
