@@ -105,6 +105,8 @@ MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int 
     out.x0.emplace_back(blocks[b].values, blocks[b].values + blocks[b].ambient_size);
   }
   out.marginalized_cov = pseudoInverse(H, relative_eps).topLeftCorner(m, m);
+  out.removed_gain = -Hmm_inv * Hrm.transpose();
+  out.removed_step = -Hmm_inv * g.head(m);
   return out;
 }
 

@@ -12,10 +12,14 @@ namespace mrio {
 namespace {
 
 /// The fixed-lag smoother's options. Under mrio-batch its states only initialise the batch, so
-/// they are handed out as solved: the output blend would shift the guesses by its offset.
+/// they are handed out as solved: the output blend would shift the guesses by its offset, and a lag
+/// would only keep them longer.
 WindowOptions fixedLagOptions(const WindowOptions& options) {
   WindowOptions o = options;
-  if (o.batch) o.output_blend_s = 0.0;
+  if (o.batch) {
+    o.output_blend_s = 0.0;
+    o.output_lag_s = 0.0;
+  }
   return o;
 }
 

@@ -30,6 +30,10 @@ constexpr double kGaugeSigmaYaw = 1e-5;       // [rad]
 // softer, so the prior's information spread stays within the eigenvalue floor.
 constexpr double kAnchorSigmaPosition = 1e-3;  // [m]
 
+// [s] how often the trail's pass runs: its cost is linear in the slots waiting (1200 at 120 s);
+// every solve (0.8 s) it took 12 % of mrio-window's time on the demo loop.
+constexpr double kTrailReleaseEvery = 2.0;
+
 ImuNoise noiseOf(const WindowOptions& w) {
   const Stage1Options& o = w.front_end.stage1;
   return {o.accel_noise, o.gyro_noise, w.accel_bias_walk > 0.0 ? w.accel_bias_walk : o.accel_bias_walk,
@@ -54,6 +58,56 @@ std::unique_ptr<LinearPriorFactor> ratePrior(const WindowOptions& o) {
 constexpr double kBaroFallbackSigma = 1.0;
 // [m] floor of the offset's start prior.
 constexpr double kBaroStartSigmaMin = 1e-3;
+
+std::vector<double> ambientOf(const std::vector<MarginalBlock>& blocks) {
+  std::vector<double> x;
+  for (const MarginalBlock& b : blocks) x.insert(x.end(), b.values, b.values + b.ambient_size);
+  return x;
+}
+
+// A slot's tangent vectors, heap-free: pose 6, speed-bias 9, the bias rate 3, the barometer offset 1.
+constexpr int kMaxSlotTangent = 19;
+using SlotTangent = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxSlotTangent, 1>;
+
+// Calls f(values, ambient size, is pose) for the slot's blocks in blocksOf()'s order.
+template <class F>
+void forEachBlock(SlidingWindow::Slot& s, bool has_rate, F&& f) {
+  f(s.pose.data(), kPoseSize, true);
+  f(s.speed_bias.data(), kSpeedBiasSize, false);
+  if (has_rate) f(s.accel_bias_rate.data(), 3, false);
+  if (s.has_baro) f(s.baro_offset.data(), 1, false);
+}
+
+// Tangent step of the slot's blocks from x0 (ambient, concatenated as ambientOf gives it).
+SlotTangent tangentFrom(SlidingWindow::Slot& s, bool has_rate, const std::vector<double>& x0) {
+  SlotTangent d(kMaxSlotTangent);
+  int a = 0, t = 0;
+  forEachBlock(s, has_rate, [&](const double* x, int size, bool pose) {
+    if (pose) {
+      PoseManifold().Minus(x, x0.data() + a, d.data() + t);
+      t += PoseManifold::kTangent;
+    } else {
+      for (int i = 0; i < size; ++i) d(t++) = x[i] - x0[static_cast<std::size_t>(a + i)];
+    }
+    a += size;
+  });
+  d.conservativeResize(t);
+  return d;
+}
+
+// Sets the slot's blocks to x0 plus the tangent step d.
+void setFrom(SlidingWindow::Slot& s, bool has_rate, const std::vector<double>& x0, const SlotTangent& d) {
+  int a = 0, t = 0;
+  forEachBlock(s, has_rate, [&](double* x, int size, bool pose) {
+    if (pose) {
+      PoseManifold().Plus(x0.data() + a, d.data() + t, x);
+      t += PoseManifold::kTangent;
+    } else {
+      for (int i = 0; i < size; ++i) x[i] = x0[static_cast<std::size_t>(a + i)] + d(t++);
+    }
+    a += size;
+  });
+}
 
 RowLoss lossOf(const WindowOptions& o) {
   RowLoss l;
@@ -363,7 +417,7 @@ void SlidingWindow::solve() {
   solve_times_.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 }
 
-SmoothedSlot SlidingWindow::marginalizeOldest() {
+void SlidingWindow::marginalizeOldest() {
   if (slots_.size() < 2) throw std::logic_error("SlidingWindow::marginalizeOldest needs two slots");
   ScopedTimer timer(stats_, "window_marginalization");
   Slot& s = slots_[0];
@@ -400,55 +454,98 @@ SmoothedSlot SlidingWindow::marginalizeOldest() {
   std::vector<MarginalTerm> terms;
   for (std::size_t k = 0; k < costs.size(); ++k) terms.push_back({costs[k].get(), cost_blocks[k]});
   MarginalizationResult result = marginalize(blocks, removed, terms, options_.marginalization_eps);
-  if (!result.J.allFinite() || !result.r0.allFinite()) {
+  TrailSlot trail;
+  trail.x0 = ambientOf(blocksOf(s));
+  trail.next_x0 = ambientOf(blocksOf(n));
+  if (!result.J.allFinite() || !result.r0.allFinite() || !result.removed_gain.allFinite() ||
+      !result.removed_step.allFinite()) {
     // Never carry a broken prior into every later solve: lose this slot's information instead.
     stats_.count("window/marginalization_failed");
-    SmoothedSlot out{outputOf(s, nullptr)};
     prior_.reset();
-    slots_.pop_front();
-    handed_out_ = true;
-    return out;
+  } else {
+    trail.accel_bias_var = result.marginalized_cov.diagonal().segment<3>(6 + 3);
+    trail.gain = std::move(result.removed_gain);
+    trail.step = std::move(result.removed_step);
+    prior_ = std::move(result);
+    stats_.count("window/marginalized");
   }
-  const Vec3 accel_bias_var = result.marginalized_cov.diagonal().segment<3>(6 + 3);
-  SmoothedSlot out{outputOf(s, &accel_bias_var)};
-  handed_out_ = true;
-  prior_ = std::move(result);
+  trail.slot = std::move(s);
+  trail.slot.in.scans.clear();  // what the trail keeps is the state, not the measurements
+  trail.slot.in.scans.shrink_to_fit();
+  trail.slot.imu_to_next.reset();
+  trail_.push_back(std::move(trail));
   slots_.pop_front();
-  stats_.count("window/marginalized");
-  return out;
 }
 
 std::vector<SmoothedSlot> SlidingWindow::update() {
-  std::vector<SmoothedSlot> out;
-  if (new_since_solve_ < options_.solve_every_slots) return out;
-  solveContinuous();
+  if (new_since_solve_ < options_.solve_every_slots) return {};
+  // The trail's pass takes a step per waiting slot, so it runs (and hands out) only once the oldest
+  // has waited kTrailReleaseEvery past output_lag_s; slots marginalised into an empty trail are as
+  // solved and may go at once.
+  const bool fresh = trail_.empty();
+  const bool pass = !fresh && waited(trail_.front()) > options_.output_lag_s + kTrailReleaseEvery;
+  solveContinuous(pass);
   while (slots_.size() >= 2 && toSeconds(slots_.back().in.t - slots_.front().in.t) > options_.window_s)
-    out.push_back(marginalizeOldest());
-  return out;
+    marginalizeOldest();
+  if (!pass && !fresh) return {};
+  return releaseTrail(false);
+}
+
+double SlidingWindow::waited(const TrailSlot& e) const {
+  return slots_.empty() ? 0.0 : toSeconds(slots_.front().in.t - e.slot.in.t);
 }
 
 std::vector<SmoothedSlot> SlidingWindow::flush() {
-  std::vector<SmoothedSlot> out;
-  if (slots_.empty()) return out;
-  solveContinuous();
+  if (slots_.empty()) return releaseTrail(true);
+  solveContinuous(true);
+  std::vector<SmoothedSlot> out = releaseTrail(true);
   for (const Slot& s : slots_) out.push_back({outputOf(s, nullptr)});
   slots_.clear();
   prior_.reset();
   return out;
 }
 
-void SlidingWindow::solveContinuous() {
+std::vector<SmoothedSlot> SlidingWindow::releaseTrail(bool all) {
+  std::vector<SmoothedSlot> out;
+  while (!trail_.empty() && (all || slots_.empty() || waited(trail_.front()) > options_.output_lag_s)) {
+    const TrailSlot& e = trail_.front();
+    out.push_back({outputOf(e.slot, e.accel_bias_var ? &*e.accel_bias_var : nullptr)});
+    handed_out_ = true;
+    trail_.pop_front();
+  }
+  return out;
+}
+
+void SlidingWindow::backSubstitute() {
+  if (slots_.empty() || trail_.empty()) return;
+  ScopedTimer timer(stats_, "window_back_substitution");
+  Slot* next = &slots_.front();
+  for (auto e = trail_.rbegin(); e != trail_.rend(); ++e) {
+    if (e->gain.size() > 0) {
+      SlotTangent d = e->step;
+      d.noalias() += e->gain * tangentFrom(*next, hasRate(), e->next_x0);
+      setFrom(e->slot, hasRate(), e->x0, d);
+    }
+    next = &e->slot;
+  }
+}
+
+void SlidingWindow::solveContinuous(bool pass) {
   if (!handed_out_ || !(options_.output_blend_s > 0.0) || slots_.empty()) {
     solve();
+    if (pass) backSubstitute();
     return;
   }
-  const Vec3 before = posePos(slots_.front().pose.data());
+  // Without a pass a slot of the trail stays put: its correction is taken at the next pass.
+  const Slot& first = firstUnreleased();
+  const Vec3 before = posePos(first.pose.data());
   solve();
-  const Timestamp t = slots_.front().in.t;
+  if (pass) backSubstitute();
+  const Timestamp t = first.in.t;
   output_offset_ = outputOffsetAt(t);
-  Vec3 correction = posePos(slots_.front().pose.data()) - before;
+  Vec3 correction = posePos(first.pose.data()) - before;
   // A barometer's height is absolute: its corrections go straight into the output.
-  if (slots_.front().has_baro) correction.z() = 0.0;
+  if (first.has_baro) correction.z() = 0.0;
   output_offset_ -= correction;
   output_offset_t_ = t;
 }

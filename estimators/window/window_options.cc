@@ -26,6 +26,7 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("max_iterations", o.max_iterations);
   v.field("max_solve_time_s", o.max_solve_time_s);
   v.field("output_blend_s", o.output_blend_s);
+  v.field("output_lag_s", o.output_lag_s);
   v.field("reintegrate_accel_bias", o.reintegrate_accel_bias);
   v.field("reintegrate_gyro_bias", o.reintegrate_gyro_bias);
   v.field("marginalization_eps", o.marginalization_eps);
@@ -57,6 +58,7 @@ std::string WindowOptions::validate() const {
   if (!(initial_trust_region_radius > 0.0)) return "initial_trust_region_radius must be > 0";
   if (max_iterations < 1) return "max_iterations must be >= 1";
   if (!(output_blend_s >= 0.0)) return "output_blend_s must be >= 0 (0: no blending)";
+  if (!(output_lag_s >= 0.0)) return "output_lag_s must be >= 0 (0: out as a slot leaves the window)";
   if (!(max_solve_time_s > 0.0)) return "max_solve_time_s must be > 0";
   if (!(reintegrate_accel_bias > 0.0) || !(reintegrate_gyro_bias > 0.0))
     return "reintegrate thresholds must be > 0";

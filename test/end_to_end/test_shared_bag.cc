@@ -120,9 +120,10 @@ TEST_F(SharedBag, TheBarometerHoldsTheHeight) {
 }
 
 // Issue 5: the smoother closes the loop closer than its front end. Measured end error 3D: mrio-ekf
-// 0.405 m, mrio-window 0.189 m (2D 0.066 and 0.117 m). Its height comes from the barometer in both;
-// the window also refines the tilt with it. Blending the barometer's height corrections out of the
-// output like the others (a bug once, caught by measuring) left it 0.544 m off, above the filter.
+// 0.405 m, mrio-window 0.191 m (2D 0.066 and 0.120 m; before the trail 0.189 and 0.117 m). Its height comes
+// from the barometer in both; the window also refines the tilt with it. Blending the barometer's height
+// corrections out of the output like the others (a bug once, caught by measuring) left it 0.544 m off, above
+// the filter.
 TEST_F(SharedBag, MrioWindowEndsCloserThanItsFrontEndIn3D) {
   ASSERT_TRUE(result_.ok) << result_.error;
   RunRequest req;

@@ -99,8 +99,9 @@ TEST_P(SimulatedLoop, MrioEkfTracksTheGroundTruthAndBeatsDeadReckoning) {
 // The ground-robot constraint (v_b.y = v_b.z = 0, NonHolonomicOptions) takes the radars' sideways
 // and vertical velocity noise out of the path, which is most of the error over 10 m segments. Both
 // MRIO estimators on the Pixhawk loop, with it (the default: the check passes this robot) and
-// without. Measured RTE: mrio-ekf 0.34 -> 0.24 %, mrio-window 0.34 -> 0.25 %; 2D 0.019 -> 0.021 m and
-// 0.034 -> 0.021 m (window before session 13's converged solves and continuous output: 0.43 -> 0.34 %). A
+// without. Measured RTE: mrio-ekf 0.34 -> 0.24 %, mrio-window 0.27 -> 0.16 %; 2D 0.019 -> 0.021 m and
+// 0.032 -> 0.020 m (window before the trail: 0.34 -> 0.25 %; before session 13's converged solves and
+// continuous output: 0.43 -> 0.34 %). A
 // constraint on the wrong axes or never taken leaves the RTE where it was (bound: 0.85x), and it must not
 // cost the plan view more than a centimetre.
 TEST(SimulatedLoop, TheGroundRobotConstraintLowersTheRelativeError) {

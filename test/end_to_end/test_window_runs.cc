@@ -101,9 +101,10 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
        {"window/slot_time_mismatch", "window/solves_failed", "window/marginalization_failed"})
     EXPECT_EQ(summary.find(bad), std::string::npos) << bad;
   EXPECT_NEAR(win.gt_path_length, ekf.gt_path_length, 1e-6);
-  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.035 m, 3D ATE 0.14 m, RTE 0.24 %, accel bias
-  // RMS 0.047 m/s^2 after 40 s; mrio-ekf 0.037 m, 0.15 m, 0.23 %, 0.033 m/s^2 (window with solves
-  // capped at 6 iterations, before session 13: 0.035 / 0.18 / 0.28 %, 0.048; before the ground-robot
+  // Measured (seed 3, 65 m): mrio-window 2D RMSE 0.042 m, 3D ATE 0.048 m, RTE 0.16 %, accel bias
+  // RMS 0.019 m/s^2 after 40 s; mrio-ekf 0.037 m, 0.15 m, 0.23 %, 0.033 m/s^2 (window handing slots out
+  // as they left it, before the trail: 0.035 / 0.14 / 0.24 %, 0.047; with solves capped at 6
+  // iterations, before session 13: 0.035 / 0.18 / 0.28 %, 0.048; before the ground-robot
   // constraint, session 12: 0.057 / 0.18 / 0.35 % and 0.055 / 0.17 / 0.34 %; with the zero-Doppler
   // bin kept as reported, before session 8: 0.035 / 0.029 m 2D, the rest within 0.01; before the window's
   // AHRS weighting and bias-rate state, session 7: 0.034 m, 0.28 m, 0.49 %, 0.024 m/s^2). (Before the
@@ -118,9 +119,9 @@ TEST(SimulatedLoop, MrioWindowStaysNearTheTruthAndWritesBothOutputs) {
 }
 
 // Where the window earns its keep: the accelerometer bias. On 20 full-length simulated runs its
-// error after the first minute is below the front end's on 15 (means over five runs 0.028 vs 0.045
-// m/s^2 on Pixhawk loops, 0.015 vs 0.041 on VN-100 loops); this seed's short Pixhawk loop is one of
-// the exceptions (0.048 vs 0.033), so the comparison runs on the VN-100 loop (measured 0.020 vs 0.031).
+// error after the first minute is below the front end's (means over five runs: see the README);
+// before the trail this seed's short Pixhawk loop was an exception (0.048 vs 0.033; 0.019 with it),
+// so the comparison runs on the VN-100 loop (measured 0.0064 vs 0.031; 0.020 before the trail).
 // A window that only echoed the front end gives 1x; one with a broken IMU factor, several x.
 TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
   const test::TempDir tmp("mrio_window_bias_e2e");
@@ -137,33 +138,47 @@ TEST(SimulatedLoop, MrioWindowEstimatesTheAccelBiasBetterThanTheFrontEnd) {
   EXPECT_LT(bias_rms[1], 0.8 * bias_rms[0]);
 }
 
-// Each solve also corrects the oldest slot still in the window, after the slots before it were
-// handed out; output_blend_s (60 s) keeps that step out of the output and lets it back in slowly.
-// Measured on this loop, blend off -> on: RTE 0.29 -> 0.24 %, 2D 0.037 -> 0.035 m. Without the
-// blend (or with the offset applied with the wrong sign, which doubles the steps) the RTE stays at
-// or above the unblended one (bound 0.9x); the absolute track must not lose more than a centimetre.
-TEST(SimulatedLoop, MrioWindowsContinuousOutputLowersTheRelativeError) {
+// Two things keep the smoothed output's relative error down; each run here adds one. First, each
+// solve also corrects the oldest slot still in the window, after the slots before it were handed
+// out; output_blend_s (60 s) keeps that step out of the output and lets it back in slowly. Second,
+// the trail (output_lag_s, 120 s) keeps handed-out slots following the later solves. Measured on this
+// loop, RTE: 0.29 % as solved, 0.24 % blended, 0.16 % with the trail; 2D 0.037, 0.035, 0.042 m.
+// Without the blend (or with its offset of the wrong sign, which doubles the steps) the second run
+// stays at or above the first (bound 0.9x); a trail that does not follow (a gain of the wrong sign
+// or none) leaves the third where the second is (bound 0.85x). Neither may lose the plan view more
+// than a centimetre.
+TEST(SimulatedLoop, MrioWindowsContinuousOutputAndTrailLowerTheRelativeError) {
   const test::TempDir tmp("mrio_window_blend_e2e");
   const std::filesystem::path& dir = tmp.path();
   const std::string bag = writeLoopBag(dir);
+  struct Variant {
+    double blend_s, lag_s;
+    const char* name;
+  };
+  const Variant variants[] = {{0.0, 0.0, "raw"}, {60.0, 0.0, "blend"}, {60.0, 120.0, "trail"}};
   std::vector<TrajectoryErrors> errors;
-  for (const double blend_s : {0.0, 60.0}) {
-    CompareRequest req = loopRequest(bag, dir / (blend_s > 0.0 ? "on" : "off"), {"mrio-window"});
-    req.config.estimators.mrio_window.output_blend_s = blend_s;
+  for (const Variant& v : variants) {
+    CompareRequest req = loopRequest(bag, dir / v.name, {"mrio-window"});
+    req.config.estimators.mrio_window.output_blend_s = v.blend_s;
+    req.config.estimators.mrio_window.output_lag_s = v.lag_s;
     const std::vector<CompareRow> rows = compareRuns(req);
     ASSERT_EQ(rows.size(), 1u);
     ASSERT_TRUE(rows[0].run.ok) << rows[0].run.error;
     ASSERT_TRUE(rows[0].errors.has_value()) << rows[0].eval_error;
     errors.push_back(*rows[0].errors);
   }
-  std::cout << "mrio-window, output blend off -> on: RTE " << errors[0].rte_pct << " -> " << errors[1].rte_pct
-            << " %, 2D " << errors[0].rmse_2d << " -> " << errors[1].rmse_2d << " m\n";
+  std::cout << "mrio-window as solved / blended / with the trail: RTE " << errors[0].rte_pct << " / "
+            << errors[1].rte_pct << " / " << errors[2].rte_pct << " %, 2D " << errors[0].rmse_2d << " / "
+            << errors[1].rmse_2d << " / " << errors[2].rmse_2d << " m\n";
   EXPECT_LT(errors[1].rte_pct, 0.9 * errors[0].rte_pct);
   EXPECT_LT(errors[1].rmse_2d, errors[0].rmse_2d + 0.01);
+  EXPECT_LT(errors[2].rte_pct, 0.85 * errors[1].rte_pct);
+  EXPECT_LT(errors[2].rmse_2d, errors[1].rmse_2d + 0.01);
 }
 
 // mrio-batch: after the run every slot in one problem, initialised from the fixed-lag smoother. The
-// same loop; measured: 2D 0.041 m, 3D 0.053 m, RTE 0.17 % (fixed lag 0.035 / 0.14 / 0.24; before the
+// same loop; measured: 2D 0.041 m, 3D 0.053 m, RTE 0.17 % (mrio-window 0.042 / 0.048 / 0.16, and as
+// slots left its window 0.035 / 0.14 / 0.24; before the
 // ground-robot constraint 0.055 / 0.073 / 0.25 and 0.057 / 0.18 / 0.35). Bounds
 // ~2.5x those: tighter in 3D than the fixed lag's, as the whole run's height is solved at once; and
 // the batch is what trajectory.tum holds (its note and one smoothed state per slot).

@@ -1,8 +1,10 @@
 // The sliding window on synthetic slots with exact physics: the marginalisation prior adds no
 // information along global position and yaw, a window marginalised down to one slot agrees with
-// one holding every slot, and a ramping accelerometer bias and a constant gyro bias are recovered.
+// one holding every slot (its newest slot, and with the trail every slot), and a ramping
+// accelerometer bias and a constant gyro bias are recovered.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <optional>
@@ -257,12 +259,77 @@ TEST(SlidingWindow, OneSlotWindowAgreesWithTheFullWindow) {
   }
 }
 
+// Every slot's output of a window that keeps its slots waiting (output_lag_s) after marginalising
+// them, flushed at the end.
+std::vector<NavState> allOutputs(const Scenario& sc, const WindowOptions& o, int slots) {
+  const Rig rig = sixRadarRig();
+  SlidingWindow w(o, rig);
+  SlotFeeder feed(sc, rig, 2);
+  std::vector<NavState> out;
+  const auto take = [&](std::vector<SmoothedSlot>&& smoothed) {
+    for (SmoothedSlot& s : smoothed) out.push_back(s.output.state);
+  };
+  for (int k = 0; k < slots; ++k) {
+    feed.add(w, k);
+    take(w.update());
+  }
+  take(w.flush());
+  return out;
+}
+
+// The trail's back-substitution (a Rauch-Tung-Striebel pass through the conditionals the
+// marginalisation left) turns the one-slot window into the full smoother for every slot, not just
+// the newest; handed out as they leave, the early slots carry only what was known then.
+TEST(SlidingWindow, TheTrailSmoothsEverySlotAsTheFullWindowDoes) {
+  WindowOptions full;
+  full.window_s = 50.0;
+  full.solve_every_slots = 1;
+  full.max_iterations = 20;
+  full.max_solve_time_s = 1.0;
+  full.output_blend_s = 0.0;
+  WindowOptions trail = full;
+  trail.window_s = 1e-3;
+  trail.output_lag_s = 50.0;  // every slot waits for the end
+  WindowOptions no_trail = trail;
+  no_trail.output_lag_s = 0.0;
+  const int slots = 20;
+  Scenario sc;
+  sc.b_g.z() = 0.001;
+  const std::vector<NavState> a = allOutputs(sc, full, slots), b = allOutputs(sc, trail, slots),
+                              c = allOutputs(sc, no_trail, slots);
+  ASSERT_EQ(a.size(), static_cast<std::size_t>(slots));
+  ASSERT_EQ(b.size(), a.size());
+  ASSERT_EQ(c.size(), a.size());
+  double trail_p = 0.0, trail_v = 0.0, trail_ba = 0.0, lag0_v = 0.0, lag0_ba = 0.0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a[k].t, b[k].t);
+    ASSERT_EQ(a[k].t, c[k].t);
+    trail_p = std::max(trail_p, (a[k].p_wb - b[k].p_wb).norm());
+    trail_v = std::max(trail_v, (a[k].v_w - b[k].v_w).norm());
+    trail_ba = std::max(trail_ba, (a[k].accel_bias - b[k].accel_bias).norm());
+    EXPECT_LT(a[k].q_wb.angularDistance(b[k].q_wb), 2e-3) << k;
+    lag0_v = std::max(lag0_v, (a[k].v_w - c[k].v_w).norm());
+    lag0_ba = std::max(lag0_ba, (a[k].accel_bias - c[k].accel_bias).norm());
+  }
+  std::cout << "largest difference to the full window, trail / no trail: velocity " << trail_v << " / "
+            << lag0_v << " m/s, accel bias " << trail_ba << " / " << lag0_ba << " m/s^2; trail position "
+            << trail_p << " m\n";
+  // Measured: 7e-5 m, 1.6e-4 m/s, 2.3e-4 m/s^2 (linearisation is all that differs); the bounds are
+  // ~10x that. A gain of the wrong sign, or one left out, leaves the slots where the no-trail run has
+  // them: 0.011 m/s and 0.044 m/s^2 off, as only the slots up to their own told.
+  EXPECT_LT(trail_p, 1e-3);
+  EXPECT_LT(trail_v, 2e-3);
+  EXPECT_LT(trail_ba, 3e-3);
+  EXPECT_GT(lag0_ba, 0.01);
+}
+
 TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   const Scenario sc;
   const Rig rig = sixRadarRig();
   WindowOptions o;
   o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
   o.ahrs_tilt_sigma = 0.0;    // no AHRS: tilt and bias are told apart by the turning alone
+  o.output_lag_s = 0.0;       // the window's own estimate as each slot leaves it
   SlidingWindow w(o, rig);
   SlotFeeder feed(sc, rig, 3);
   // 90 s, 4.5 turns: converged solves take longer from this cold start than capped ones did (30 s).

@@ -31,6 +31,11 @@ struct MarginalizationResult {
   std::vector<bool> is_pose;
   std::vector<std::vector<double>> x0;  ///< linearisation point of each kept block
   Eigen::MatrixXd marginalized_cov;     ///< covariance of the removed blocks (pseudo-inverse)
+  /// The removed blocks given the kept ones, for smoothing them later (a Rauch-Tung-Striebel step):
+  /// their tangent step from their linearisation point is removed_step + removed_gain * (the kept
+  /// blocks' tangent step from x0), the Gauss-Newton minimum of the eliminated terms.
+  Eigen::MatrixXd removed_gain;  ///< removed tangent x kept tangent
+  Eigen::VectorXd removed_step;  ///< removed tangent
   int rank = 0;
   /// The prior as a cost function over the kept blocks (in their order).
   std::unique_ptr<LinearPriorFactor> makeFactor() const;

@@ -79,8 +79,9 @@ class SlidingWindow {
   std::vector<SmoothedSlot> flush();
   /// One solve of the current window (exposed for tests).
   void solve();
-  /// Removes the oldest slot into the prior (exposed for tests).
-  SmoothedSlot marginalizeOldest();
+  /// Removes the oldest slot into the prior, and into the trail of slots waiting for their output
+  /// (exposed for tests).
+  void marginalizeOldest();
   /// The current prior on the oldest slot (empty before the first marginalisation).
   const std::optional<MarginalizationResult>& prior() const { return prior_; }
   /// Solve wall times [s], for the run summary.
@@ -104,6 +105,20 @@ class SlidingWindow {
   };
   const std::deque<Slot>& slots() const { return slots_; }
 
+  /// A slot that left the window and waits output_lag_s for its output. Later solves still move the
+  /// next slot, and through it this one: its blocks follow the next slot's by the Gauss-Newton
+  /// conditional of the terms its marginalisation eliminated (MarginalizationResult::removed_gain),
+  /// a Rauch-Tung-Striebel step.
+  struct TrailSlot {
+    Slot slot;                    ///< its blocks hold the smoothed estimate
+    std::vector<double> x0;       ///< its blocks at marginalisation (ambient, concatenated)
+    std::vector<double> next_x0;  ///< the next slot's blocks then
+    Eigen::MatrixXd gain;         ///< empty: the marginalisation failed, the slot stays as it was
+    Eigen::VectorXd step;
+    std::optional<Eigen::Vector3d> accel_bias_var;
+  };
+  const std::deque<TrailSlot>& trail() const { return trail_; }
+
  private:
   /// Cost functions touching only slot `k` (Doppler, AHRS, standstill, start prior).
   void unaryFactors(std::size_t k, std::vector<std::unique_ptr<ceres::CostFunction>>* costs,
@@ -125,9 +140,17 @@ class SlidingWindow {
   /// it has), and where each kind sits in that list (-1: absent).
   std::vector<MarginalBlock> blocksOf(Slot& s) const;
   std::array<int, 4> kindPositions(const Slot& s, int offset) const;
-  /// solve(), keeping the output continuous (options_.output_blend_s): the correction of the oldest
-  /// slot, once slots before it were handed out, goes into the output offset.
-  void solveContinuous();
+  /// solve() and (pass) backSubstitute(), keeping the output continuous (options_.output_blend_s): the
+  /// correction of the oldest slot not handed out, once slots before it were, goes into the output offset.
+  void solveContinuous(bool pass);
+  /// [s] how long a trail slot has waited since the window's oldest slot's time.
+  double waited(const TrailSlot& e) const;
+  /// Moves the trail's slots after the window's oldest, newest first.
+  void backSubstitute();
+  /// Hands out the trail's slots older than output_lag_s before the window's oldest (all: every one).
+  std::vector<SmoothedSlot> releaseTrail(bool all);
+  /// The oldest slot not handed out yet.
+  const Slot& firstUnreleased() const { return trail_.empty() ? slots_.front() : trail_.front().slot; }
   /// The output offset decayed to time t (zero without blending).
   Eigen::Vector3d outputOffsetAt(Timestamp t) const;
   EstimatorOutput outputOf(const Slot& s, const Eigen::Vector3d* accel_bias_var) const;
@@ -140,6 +163,7 @@ class SlidingWindow {
   SlotDopplerFactor::Model doppler_model_;
   PoseManifold pose_manifold_;
   std::deque<Slot> slots_;
+  std::deque<TrailSlot> trail_;
   std::optional<MarginalizationResult> prior_;
   std::int64_t next_id_ = 0;
   int new_since_solve_ = 0;

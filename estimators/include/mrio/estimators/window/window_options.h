@@ -91,6 +91,15 @@ struct WindowOptions {
   /// blended (they are absolute: blended, the shared handheld bag ended 0.54 m off in 3D, not 0.19).
   /// 0: each slot as the solve that hands it out says.
   double output_blend_s = 60.0;
+  /// [s] a slot's smoothed output waits this long after it left the window, its state following the
+  /// later solves through the conditional its marginalisation left (SlidingWindow::TrailSlot: a
+  /// Rauch-Tung-Striebel pass, linear in the slots waiting, no re-solve). What comes later still
+  /// tells about a slot (a bias ramp seen over a minute, a heading a standstill settles): on the 31
+  /// simulated runs the mean RTE went 0.22-0.47 % at 0 to 0.15-0.29 % at 120 s, near the whole-run
+  /// batch, with 60 s at 0.16-0.35 % and 180 s no better than 120. The price is latency of the
+  /// smoothed output only (the real-time output is the front end's) and ~0.4 ms per solve. 0: each
+  /// slot as it leaves the window (smoothed output window_s late).
+  double output_lag_s = 120.0;
   double reintegrate_accel_bias = 0.05;  ///< [m/s^2] re-integrate when the bias moved this far
   double reintegrate_gyro_bias = 0.002;  ///< [rad/s]
   double marginalization_eps = 1e-10;    ///< relative eigenvalue floor of the prior
