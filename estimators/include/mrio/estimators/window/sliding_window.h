@@ -5,7 +5,7 @@
 // by IMU preintegration, the gyro bias's random walk and the accelerometer bias's ramp, every radar point
 // adds a Doppler residual, standstills add zero-velocity and gyro-bias terms, an AHRS adds roll/pitch, a
 // barometer height. When the window is longer than its span the oldest slot is marginalised into a prior on
-// the next one.
+// the next one, and waits in the trail (output_lag_s) for its output while it follows the next slot.
 #include <array>
 #include <deque>
 #include <memory>

@@ -97,8 +97,9 @@ struct WindowOptions {
   /// tells about a slot (a bias ramp seen over a minute, a heading a standstill settles): on the 31
   /// simulated runs the mean RTE went 0.22-0.47 % at 0 to 0.15-0.29 % at 120 s, near the whole-run
   /// batch, with 60 s at 0.16-0.35 % and 180 s no better than 120. The price is latency of the
-  /// smoothed output only (the real-time output is the front end's) and ~0.4 ms per solve. 0: each
-  /// slot as it leaves the window (smoothed output window_s late).
+  /// smoothed output only (the real-time output is the front end's), memory for the waiting slots'
+  /// states, and a pass every 2 s (demo loop: 3 ms each, 2.7 % of the window's time). 0: each slot
+  /// as it leaves the window (smoothed output window_s late).
   double output_lag_s = 120.0;
   double reintegrate_accel_bias = 0.05;  ///< [m/s^2] re-integrate when the bias moved this far
   double reintegrate_gyro_bias = 0.002;  ///< [rad/s]
