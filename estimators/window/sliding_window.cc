@@ -69,7 +69,7 @@ std::vector<double> ambientOf(const std::vector<MarginalBlock>& blocks) {
 constexpr int kMaxSlotTangent = 19;
 using SlotTangent = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxSlotTangent, 1>;
 
-// Calls f(values, ambient size, is pose) for the slot's blocks in blocksOf()'s order.
+// Calls f(values, ambient size, is pose) for the slot's blocks in their fixed order (blocksOf()).
 template <class F>
 void forEachBlock(SlidingWindow::Slot& s, bool has_rate, F&& f) {
   f(s.pose.data(), kPoseSize, true);
@@ -317,10 +317,8 @@ void SlidingWindow::betweenFactors(std::size_t k, CostList* costs,
 }
 
 std::vector<MarginalBlock> SlidingWindow::blocksOf(Slot& s) const {
-  std::vector<MarginalBlock> b = {{s.pose.data(), kPoseSize, true},
-                                  {s.speed_bias.data(), kSpeedBiasSize, false}};
-  if (hasRate()) b.push_back({s.accel_bias_rate.data(), 3, false});
-  if (s.has_baro) b.push_back({s.baro_offset.data(), 1, false});
+  std::vector<MarginalBlock> b;
+  forEachBlock(s, hasRate(), [&](const double* x, int size, bool pose) { b.push_back({x, size, pose}); });
   return b;
 }
 
