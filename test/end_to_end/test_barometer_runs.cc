@@ -53,6 +53,10 @@ TEST(SimulatedSlope, ABarometerHoldsTheHeightOfBothMrioEstimators) {
     req.plots = false;
     req.config.input.pressure_topic = baro ? "/baro" : "";
     req.config.estimators.mrio_window.max_solve_time_s = 10.0;  // iterations, not the load, bound it
+    // The window as each slot leaves it, where these bounds were measured. With the trail (the
+    // default) it gets 0.253 -> 0.028 m vertical but 0.091 -> 0.121 m in 2D, as mrio-batch does on this
+    // run (0.091 -> 0.120 m): the whole-run answer trades 3 cm of plan for height here (issue 5's note).
+    req.config.estimators.mrio_window.output_lag_s = 0.0;
     // The barometer is for platforms whose height nothing else holds. On a ground robot the
     // non-holonomic constraint (v_b.z = 0) already does, better than this barometer: measured here
     // without the barometer, height RMS mrio-ekf 0.045 m, mrio-window 0.015 m, and with it 0.048 /
@@ -65,16 +69,11 @@ TEST(SimulatedSlope, ABarometerHoldsTheHeightOfBothMrioEstimators) {
   const std::vector<CompareRow> with = run(true), without = run(false);
   ASSERT_EQ(with.size(), 2u);
   ASSERT_EQ(without.size(), 2u);
-  // Measured: mrio-ekf 0.172 -> 0.065 m, mrio-window 0.253 -> 0.028 m; 2D 0.064 -> 0.062 m and
-  // 0.091 -> 0.121 m (window as each slot left it, before the trail: 0.196 -> 0.042, 2D 0.076 -> 0.093;
-  // before session 13's converged solves: 0.149 -> 0.036, 0.097 -> 0.104). The bounds are ~1.7x the
-  // barometer's figures (the window's kept from before the trail) and well under the figures without it;
-  // an update of the wrong sign, or one the filter never takes, ends above them.
+  // Measured: mrio-ekf 0.172 -> 0.065 m, mrio-window 0.196 -> 0.032 m; 2D 0.064 -> 0.062 m and
+  // 0.076 -> 0.093 m (window before session 13's converged solves: 0.149 -> 0.036, 0.097 -> 0.104). The
+  // bounds are ~1.7x the barometer's figures and well under the figures without it; an update of the wrong
+  // sign, or one the filter never takes, ends above them.
   const double max_vertical[] = {0.11, 0.065};
-  // The height must not be bought with the plan view: within 2 cm of the run without. The smoother
-  // gets 3 cm here, and so does the whole run solved at once (mrio-batch: 0.091 -> 0.120 m on this
-  // run), so it is the smoother's answer to this barometer, not the trail's: bound 4 cm.
-  const double max_plan_cost[] = {0.02, 0.04};
   for (std::size_t i = 0; i < 2; ++i) {
     for (const CompareRow* r : {&with[i], &without[i]}) {
       ASSERT_TRUE(r->run.ok) << r->estimator << ": " << r->run.error;
@@ -87,7 +86,8 @@ TEST(SimulatedSlope, ABarometerHoldsTheHeightOfBothMrioEstimators) {
               << with[i].errors->rmse_2d << " m\n";
     EXPECT_LT(v_with, max_vertical[i]) << with[i].estimator;
     EXPECT_LT(v_with, 0.6 * v_without) << with[i].estimator;
-    EXPECT_LT(with[i].errors->rmse_2d, without[i].errors->rmse_2d + max_plan_cost[i]) << with[i].estimator;
+    // The height must not be bought with the plan view: within 2 cm of the run without.
+    EXPECT_LT(with[i].errors->rmse_2d, without[i].errors->rmse_2d + 0.02) << with[i].estimator;
     bool noted = false;
     for (const std::string& n : with[i].run.estimator_notes) noted = noted || n.find("barometer: ") == 0;
     EXPECT_TRUE(noted) << with[i].estimator << ": no barometer note in the run summary";
