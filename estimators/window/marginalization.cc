@@ -104,9 +104,16 @@ MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int 
     out.is_pose.push_back(blocks[b].is_pose);
     out.x0.emplace_back(blocks[b].values, blocks[b].values + blocks[b].ambient_size);
   }
-  out.marginalized_cov = pseudoInverse(H, relative_eps).topLeftCorner(m, m);
   out.removed_gain = -Hmm_inv * Hrm.transpose();
   out.removed_step = -Hmm_inv * g.head(m);
+  // The removed blocks' covariance by the block inverse of H, with the prior's own pseudo-inverse
+  // for the kept part: a generalised inverse of H, so it equals H's pseudo-inverse along every
+  // direction orthogonal to the unobservable ones (the biases are), without a second
+  // eigendecomposition of all of H.
+  Eigen::MatrixXd Hp_pinv = Eigen::MatrixXd::Zero(k, k);
+  for (int i : keep)
+    Hp_pinv.noalias() += es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose() / l(i);
+  out.marginalized_cov = Hmm_inv + out.removed_gain * Hp_pinv * out.removed_gain.transpose();
   return out;
 }
 

@@ -4,6 +4,7 @@
 // accelerometer bias and a constant gyro bias are recovered.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <iostream>
@@ -12,6 +13,7 @@
 
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
+#include "mrio/estimators/window/marginalization.h"
 #include "mrio/estimators/window/sliding_window.h"
 
 namespace mrio {
@@ -132,6 +134,101 @@ NavState oldestOf(const SlidingWindow& w) {
   s.p_wb = posePos(slot.pose.data());
   s.v_w = Eigen::Map<const Vec3>(slot.speed_bias.data());
   return s;
+}
+
+/// r = A [x_0; x_1; ...] + b over Euclidean blocks: the quadratic marginalisation linearises, exact.
+class LinearCost : public ceres::CostFunction {
+ public:
+  LinearCost(Eigen::MatrixXd A, Eigen::VectorXd b, const std::vector<int>& sizes)
+      : A_(std::move(A)), b_(std::move(b)) {
+    set_num_residuals(static_cast<int>(A_.rows()));
+    *mutable_parameter_block_sizes() = sizes;
+  }
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    Eigen::Map<Eigen::VectorXd> res(r, A_.rows());
+    res = b_;
+    int c = 0;
+    for (std::size_t k = 0; k < parameter_block_sizes().size(); ++k) {
+      const int n = parameter_block_sizes()[k];
+      res += A_.middleCols(c, n) * Eigen::Map<const Eigen::VectorXd>(x[k], n);
+      if (J && J[k]) Eigen::Map<RowMajor>(J[k], A_.rows(), n) = A_.middleCols(c, n);
+      c += n;
+    }
+    return true;
+  }
+
+ private:
+  Eigen::MatrixXd A_;
+  Eigen::VectorXd b_;
+};
+
+// One removed block (3) and two kept ones (3, 2) with a nullspace, as global position has: shifting
+// coordinate 0 of the removed and of the first kept block together changes no residual. The prior is
+// the Schur complement, the removed block's gain and step are its conditional minimum, and its
+// covariance agrees with the pseudo-inverse of all of H where that is defined by the data alone.
+TEST(Marginalization, PriorIsTheSchurComplementAndTheCovarianceThePseudoInverse) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const auto random = [&](int rows, int cols) {
+    Eigen::MatrixXd A(rows, cols);
+    for (int i = 0; i < A.size(); ++i) A.data()[i] = n(rng);
+    return A;
+  };
+  Eigen::MatrixXd A1 = random(4, 6);  // removed (3) and kept 1 (3)
+  A1.col(3) = -A1.col(0);
+  Eigen::MatrixXd A2 = random(4, 5);  // kept 1 and kept 2 (2)
+  A2.col(0).setZero();
+  Eigen::MatrixXd A3 = random(3, 3);  // the removed block alone
+  A3.col(0).setZero();
+  const LinearCost t1(A1, random(4, 1), {3, 3}), t2(A2, random(4, 1), {3, 2}), t3(A3, random(3, 1), {3});
+  std::vector<double> x_r{0.1, -0.2, 0.3}, x_k1{1.0, 2.0, -1.0}, x_k2{0.5, -0.5};
+  const std::vector<MarginalBlock> blocks{
+      {x_r.data(), 3, false}, {x_k1.data(), 3, false}, {x_k2.data(), 2, false}};
+  const std::vector<MarginalTerm> terms{{&t1, {0, 1}}, {&t2, {1, 2}}, {&t3, {0}}};
+  const MarginalizationResult result = marginalize(blocks, 1, terms);
+
+  // The same quadratic stacked by hand: J dx + r in the layout [removed, kept 1, kept 2].
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(11, 8);
+  J.block(0, 0, 4, 6) = A1;
+  J.block(4, 3, 4, 5) = A2;
+  J.block(8, 0, 3, 3) = A3;
+  Eigen::VectorXd x(8), r(11);
+  x << Eigen::Map<Eigen::Vector3d>(x_r.data()), Eigen::Map<Eigen::Vector3d>(x_k1.data()),
+      Eigen::Map<Eigen::Vector2d>(x_k2.data());
+  double* params1[] = {x_r.data(), x_k1.data()};
+  double* params2[] = {x_k1.data(), x_k2.data()};
+  double* params3[] = {x_r.data()};
+  t1.Evaluate(params1, r.data(), nullptr);
+  t2.Evaluate(params2, r.data() + 4, nullptr);
+  t3.Evaluate(params3, r.data() + 8, nullptr);
+  const Eigen::MatrixXd H = J.transpose() * J;
+  const Eigen::VectorXd g = J.transpose() * r;
+  const Eigen::Matrix3d Hmm_inv = H.topLeftCorner<3, 3>().inverse();
+  const Eigen::MatrixXd Hkm = H.bottomLeftCorner(5, 3);
+  const Eigen::MatrixXd schur = H.bottomRightCorner(5, 5) - Hkm * Hmm_inv * Hkm.transpose();
+  EXPECT_LT((result.information() - schur).norm(), 1e-9 * schur.norm());
+  EXPECT_EQ(result.rank, 4) << "the kept half of the shift is unobservable";
+  const Eigen::VectorXd schur_gradient = g.tail(5) - Hkm * Hmm_inv * g.head(3);
+  EXPECT_LT((result.J.transpose() * result.r0 - schur_gradient).norm(), 1e-9 * schur_gradient.norm());
+
+  const Eigen::VectorXd dx_kept = random(5, 1);
+  const Eigen::Vector3d conditional = -Hmm_inv * (g.head(3) + Hkm.transpose() * dx_kept);
+  EXPECT_LT((result.removed_step + result.removed_gain * dx_kept - conditional).norm(), 1e-9);
+
+  // Coordinates 1 and 2 of the removed block are orthogonal to the nullspace: there the covariance
+  // is the data's, whichever generalised inverse computes it.
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(H);
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(8);
+  for (int i = 0; i < 8; ++i)
+    if (es.eigenvalues()(i) > 1e-10 * es.eigenvalues().maxCoeff()) inv(i) = 1.0 / es.eigenvalues()(i);
+  ASSERT_EQ((inv.array() == 0.0).count(), 1) << "the test's H has exactly the one shift unobservable";
+  const Eigen::MatrixXd pinv = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
+  ASSERT_EQ(result.marginalized_cov.rows(), 3);
+  const Eigen::Matrix2d cov = result.marginalized_cov.bottomRightCorner<2, 2>();
+  const Eigen::Matrix2d expected = pinv.block<2, 2>(1, 1);
+  EXPECT_LT((cov - expected).norm(), 1e-9 * expected.norm());
+  EXPECT_GT(cov.determinant(), 0.0);
 }
 
 // gauge: oldest_slot holds position and yaw in each solve, so its prior must not hold them too.

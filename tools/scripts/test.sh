@@ -24,8 +24,10 @@ test -x "$PREFIX/install/bin/mrio" && test -f "$PREFIX/install/share/mrio/config
 
 if [ "${MRIO_SKIP_SANITIZERS:-0}" != "1" ]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer build and tests"
+  # -O1 with line tables: AddressSanitizer's recommended level, and about half the compile time of
+  # -O2 -g on the Eigen-heavy files (window/factors.cc: 326 -> 177 s), the largest cost of a CI run.
   cmake -S "$ROOT" -B "$ROOT/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMRIO_SANITIZE=ON \
-    -DMRIO_BUILD_BENCHMARKS=OFF >/dev/null
+    -DMRIO_BUILD_BENCHMARKS=OFF "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" >/dev/null
   cmake --build "$ROOT/build-asan" -j"$JOBS"
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir "$ROOT/build-asan" --output-on-failure -j"$JOBS" --timeout 900

@@ -30,7 +30,9 @@ struct MarginalizationResult {
   Eigen::VectorXd r0;  ///< prior residual at the linearisation point
   std::vector<bool> is_pose;
   std::vector<std::vector<double>> x0;  ///< linearisation point of each kept block
-  Eigen::MatrixXd marginalized_cov;     ///< covariance of the removed blocks (pseudo-inverse)
+  /// Covariance of the removed blocks: a generalised inverse of the information, equal to its
+  /// pseudo-inverse along directions orthogonal to the unobservable ones (global position, yaw).
+  Eigen::MatrixXd marginalized_cov;
   /// The removed blocks given the kept ones, for smoothing them later (a Rauch-Tung-Striebel step):
   /// their tangent step from their linearisation point is removed_step + removed_gain * (the kept
   /// blocks' tangent step from x0), the Gauss-Newton minimum of the eliminated terms.
