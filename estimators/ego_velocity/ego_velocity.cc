@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -300,29 +301,35 @@ std::vector<int> EgoVelocitySolver::ransacInliers(const std::vector<Row>& rows) 
   const int iterations = static_cast<int>(std::ceil(std::log(1.0 - options_.ransac_success_probability) /
                                                     std::log(1.0 - std::pow(1.0 - p_out, 3))));
   std::uniform_int_distribution<int> pick(0, n - 1);
-  std::vector<int> best;
-  std::vector<int> all(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = i;
+  const auto isInlier = [&](const Row& r, const Eigen::Vector3d& v) {
+    return std::abs(r.h.dot(v) - r.y) < options_.ransac_inlier_threshold;
+  };
+  // The hypotheses are only counted; the best one's inliers are listed once at the end.
+  int best_count = 0;
+  Eigen::Vector3d best_v = Eigen::Vector3d::Zero();
   for (int it = 0; it < iterations; ++it) {
-    std::vector<int> sample{pick(rng_), pick(rng_), pick(rng_)};
+    const std::array<int, 3> sample{pick(rng_), pick(rng_), pick(rng_)};  // drawn left to right
     if (sample[0] == sample[1] || sample[0] == sample[2] || sample[1] == sample[2]) continue;
     Eigen::Matrix3d H;
     Eigen::Vector3d y;
-    for (int k = 0; k < 3; ++k) {
-      H.row(k) = rows[static_cast<std::size_t>(sample[static_cast<std::size_t>(k)])].h.transpose();
-      y(k) = rows[static_cast<std::size_t>(sample[static_cast<std::size_t>(k)])].y;
+    for (std::size_t k = 0; k < 3; ++k) {
+      H.row(static_cast<int>(k)) = rows[static_cast<std::size_t>(sample[k])].h.transpose();
+      y(static_cast<int>(k)) = rows[static_cast<std::size_t>(sample[k])].y;
     }
     Eigen::FullPivLU<Eigen::Matrix3d> lu(H);
     if (lu.rank() < 3) continue;
     const Eigen::Vector3d v = lu.solve(y);
-    std::vector<int> inliers;
-    for (int i = 0; i < n; ++i) {
-      const Row& r = rows[static_cast<std::size_t>(i)];
-      if (std::abs(r.h.dot(v) - r.y) < options_.ransac_inlier_threshold) inliers.push_back(i);
+    int count = 0;
+    for (const Row& r : rows) count += isInlier(r, v) ? 1 : 0;
+    if (count > best_count) {
+      best_count = count;
+      best_v = v;
     }
-    if (inliers.size() > best.size()) best = std::move(inliers);
   }
-  return best.size() >= 3 ? best : all;
+  std::vector<int> out;
+  for (int i = 0; i < n; ++i)
+    if (best_count < 3 || isInlier(rows[static_cast<std::size_t>(i)], best_v)) out.push_back(i);
+  return out;
 }
 
 EgoVelocityResult EgoVelocitySolver::solveRows(const std::vector<Row>& rows, RunStats* stats) {
