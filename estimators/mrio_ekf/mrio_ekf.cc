@@ -246,6 +246,14 @@ void MrioEkf::finish() {
                                         stats_.counter("stage2/nonholonomic_vertical"),
                                         stats_.counter("stage2/nonholonomic_gated")));
   if (initialized() && !heading_note_added_) {
+    if (options_.stage1.position_coupling != "off") {
+      char buf[320];
+      std::snprintf(buf, sizeof(buf),
+                    "position coupling (stage1.position_coupling %s): Stage I's heading corrections moved "
+                    "Stage II's position by %.3f m in all, at most %.3f m at once",
+                    options_.stage1.position_coupling.c_str(), position_handed_m_, position_handed_max_m_);
+      notes_.push_back(buf);
+    }
     notes_.push_back(headingBudgetNote());
     heading_note_added_ = true;
   }
@@ -483,6 +491,17 @@ void MrioEkf::processSlot() {
   }
   gyro_sum_.setZero();
   gyro_count_ = 0;
+  const Eigen::Vector2d dp_w = stage1_.takePositionCorrection();
+  if (dp_w.squaredNorm() > 0.0) {
+    if (mode_3d_) {
+      stage2_3d_.shiftPosition(dp_w);
+    } else {
+      stage2_2d_.shiftPosition(dp_w);
+    }
+    stats_.count("stage2/position_corrections");
+    position_handed_m_ += dp_w.norm();
+    position_handed_max_m_ = std::max(position_handed_max_m_, dp_w.norm());
+  }
 
   NavState state = currentState();
   state.is_static = is_static;

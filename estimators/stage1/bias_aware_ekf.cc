@@ -25,6 +25,7 @@ void visitOptions(OptionsVisitor& v, Stage1Options& o) {
   v.field("zero_velocity_max_gated_in_row", o.zero_velocity_max_gated_in_row);
   v.field("zero_velocity_max_forced_speed", o.zero_velocity_max_forced_speed);
   v.field("zero_rate_max_gated_in_row", o.zero_rate_max_gated_in_row);
+  v.choice("position_coupling", o.position_coupling, {"off", "zero_rate", "all"});
 }
 
 std::string Stage1Options::validate() const {
@@ -36,10 +37,15 @@ std::string Stage1Options::validate() const {
   if (max_gated_in_row < 0 || zero_velocity_max_gated_in_row < 0 || zero_rate_max_gated_in_row < 0)
     return "stage1: max_gated_in_row counts must be >= 0";
   if (!(zero_velocity_max_forced_speed >= 0.0)) return "stage1.zero_velocity_max_forced_speed must be >= 0";
+  if (position_coupling != "off" && position_coupling != "zero_rate" && position_coupling != "all")
+    return "stage1.position_coupling must be off, zero_rate or all";
   return "";
 }
 
-BiasAwareEkf::BiasAwareEkf(const Stage1Options& options) : options_(options) {}
+BiasAwareEkf::BiasAwareEkf(const Stage1Options& options)
+    : options_(options),
+      couple_position_(options.position_coupling != "off"),
+      couple_every_update_(options.position_coupling == "all") {}
 
 void BiasAwareEkf::initialize(const Eigen::Quaterniond& q_wb, const Vec3& v_w, const Vec3& b_g,
                               double gyro_bias_sigma) {
@@ -57,6 +63,8 @@ void BiasAwareEkf::initialize(const Eigen::Quaterniond& q_wb, const Vec3& v_w, c
   P_.block<3, 3>(kBa, kBa) =
       Mat3::Identity() * options_.init_accel_bias_sigma * options_.init_accel_bias_sigma;
   P_.block<3, 3>(kBg, kBg) = Mat3::Identity() * gyro_bias_sigma * gyro_bias_sigma;
+  C_p_.setZero();
+  position_correction_.setZero();
   initialized_ = true;
 }
 
@@ -75,6 +83,17 @@ void BiasAwareEkf::propagate(const Vec3& accel_b, const Vec3& gyro_b, double dt)
   const Mat3 Ftt = expSO3(-w * dt);
   const Mat3 Fvt = -R * skew(a) * dt;
   const Mat3 Fva = -R * dt;
+  if (couple_position_) {
+    // Stage II: p_dot = R_wb v_b, so an attitude error dtheta (right perturbation) moves it at
+    // -R [v_b]x dtheta = -[v_w]x R dtheta. C_p <- (C_p + dt G P_theta,:) F^T, rows x and y of G.
+    const Eigen::Matrix<double, 2, 3> G = (-skew(v_w_) * R).topRows<2>();
+    Eigen::Matrix<double, 2, 12> A = C_p_ + dt * G * P_.middleRows<3>(kTheta);
+    C_p_.middleCols<3>(kTheta) = A.middleCols<3>(kTheta) * Ftt.transpose() - dt * A.middleCols<3>(kBg);
+    C_p_.middleCols<3>(kVel) = A.middleCols<3>(kVel) + A.middleCols<3>(kTheta) * Fvt.transpose() +
+                               A.middleCols<3>(kBa) * Fva.transpose();
+    C_p_.middleCols<3>(kBa) = A.middleCols<3>(kBa);
+    C_p_.middleCols<3>(kBg) = A.middleCols<3>(kBg);
+  }
   // FP = F * P (row blocks).
   Eigen::Matrix<double, 12, 12> FP;
   FP.middleRows<3>(kTheta) = Ftt * P_.middleRows<3>(kTheta) - dt * P_.middleRows<3>(kBg);
@@ -99,11 +118,25 @@ void BiasAwareEkf::propagate(const Vec3& accel_b, const Vec3& gyro_b, double dt)
   q_wb_ = (q_wb_ * expQuat(w * dt)).normalized();
 }
 
+Eigen::Vector2d BiasAwareEkf::takePositionCorrection() {
+  const Eigen::Vector2d d = position_correction_;
+  position_correction_.setZero();
+  return d;
+}
+
 template <int M>
 void BiasAwareEkf::update(const Eigen::Matrix<double, M, 1>& innovation,
-                          const Eigen::Matrix<double, M, 12>& H, const Eigen::Matrix<double, M, M>& R) {
+                          const Eigen::Matrix<double, M, 12>& H, const Eigen::Matrix<double, M, M>& R,
+                          bool standstill_rate) {
   const Eigen::Matrix<double, M, M> S = H * P_ * H.transpose() + R;
-  const Eigen::Matrix<double, 12, M> K = P_ * H.transpose() * S.inverse();
+  const Eigen::Matrix<double, M, M> S_inv = S.inverse();
+  const Eigen::Matrix<double, 12, M> K = P_ * H.transpose() * S_inv;
+  if (couple_position_) {
+    // The joint filter's gain on Stage II's position, and its cross-covariance after the update.
+    const Eigen::Matrix<double, 2, M> K_p = C_p_ * H.transpose() * S_inv;
+    if (standstill_rate || couple_every_update_) position_correction_ += K_p * innovation;
+    C_p_ -= K_p * (H * P_);
+  }
   const Eigen::Matrix<double, 12, 1> dx = K * innovation;
   const Mat12 I_KH = Mat12::Identity() - K * H;
   P_ = I_KH * P_ * I_KH.transpose() + K * R * K.transpose();  // Joseph form
@@ -240,7 +273,7 @@ void BiasAwareEkf::updateZeroRate(const Vec3& mean_gyro_b, int n_samples, double
   if (!initialized_ || n_samples <= 0) return;
   const Eigen::Matrix<double, 3, 12> H = zeroRateJacobian();
   const double s2 = zeroRateVariance(n_samples, sample_sigma);
-  update<3>(mean_gyro_b - b_g_, H, Mat3::Identity() * s2);
+  update<3>(mean_gyro_b - b_g_, H, Mat3::Identity() * s2, true);
 }
 
 }  // namespace mrio

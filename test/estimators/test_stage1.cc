@@ -7,6 +7,7 @@
 #include <functional>
 #include <iostream>
 #include <random>
+#include <string>
 
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
@@ -392,6 +393,62 @@ TEST(Stage1, AhrsTiltUpdateCorrectsRollPitchNotYaw) {
 
 // Pure propagation against the analytic motion, noise and bias free: the filter integrates the
 // specific force with gravity removed (a sign error in g or in the bias term gives metres per second).
+// A gyro bias the start's calibration got wrong by 5e-4 rad/s (the filter told so) turns the heading
+// by ~1.7 deg over a minute of driving, and Stage II, integrating its position with that heading,
+// drifts sideways. The standstill's zero-rate update reveals the bias; the filter's heading jumps
+// back through its own covariance, and the position Stage II lost goes with it through the tracked
+// cross-covariance (position_coupling). Measured: 0.33 m off before, 0.046 m after the hand-over
+// (printed). A hand-over of the wrong sign doubles the error and none leaves it.
+TEST(Stage1, AStandstillsGyroCalibrationHandsStageIIThePositionItsHeadingCost) {
+  const Vec3 gyro_bias(0.0, 0.0, 5e-4);
+  auto drive = [&](const std::string& coupling, Eigen::Vector2d* error_before, Eigen::Vector2d* handed) {
+    Stage1Options o;
+    o.init_gyro_bias_sigma = 5e-4;
+    o.position_coupling = coupling;
+    BiasAwareEkf ekf(o);
+    Stage1Run run;
+    run.gyro_bias = gyro_bias;
+    const GroundMotion m;
+    Eigen::Vector2d p_est = Eigen::Vector2d::Zero(), p_true = Eigen::Vector2d::Zero();
+    double yaw_true = 0.0, t_last = 0.0;
+    run.observe = [&](double t, const BiasAwareEkf& f) {
+      // Stage II's integration p += R_wb v_b dt with the filter's attitude, against the truth's.
+      constexpr int kSub = 100;
+      const double h = (t - t_last) / kSub;
+      for (int i = 0; i < kSub; ++i) {
+        const double tm = t_last + (i + 0.5) * h;
+        yaw_true += m.r(tm) * h;
+        p_true += m.u(tm) * Eigen::Vector2d(std::cos(yaw_true), std::sin(yaw_true)) * h;
+      }
+      p_est += (f.q_wb() * m.vBody(t)).head<2>() * (t - t_last);
+      t_last = t;
+    };
+    runStage1(ekf, run);
+    *error_before = p_est - p_true;
+    // A long standstill: the mean of 8000 gyro samples is the bias to 3e-5 rad/s.
+    ekf.updateZeroRate(gyro_bias, 8000, 2.8e-3);
+    *handed = ekf.takePositionCorrection();
+    EXPECT_EQ(ekf.takePositionCorrection(), Eigen::Vector2d::Zero());  // handed over once
+    return ekf;
+  };
+  Eigen::Vector2d before, handed, before_off, handed_off;
+  const BiasAwareEkf coupled = drive("zero_rate", &before, &handed);
+  const BiasAwareEkf uncoupled = drive("off", &before_off, &handed_off);
+  const Eigen::Vector2d after = before + handed;  // p_est + correction - p_true
+  std::cout << "Stage II position error before the standstill " << before.transpose() << " (" << before.norm()
+            << " m), handed over " << handed.transpose() << ", after " << after.norm() << " m\n";
+  EXPECT_GT(before.norm(), 0.25);
+  EXPECT_LT(after.norm(), 0.2 * before.norm());
+  // The coupling only watches: the filter's own estimate is the same without it.
+  EXPECT_EQ(handed_off, Eigen::Vector2d::Zero());
+  EXPECT_EQ(before_off, before);
+  EXPECT_TRUE(coupled.gyroBias() == uncoupled.gyroBias());
+  EXPECT_TRUE(coupled.q_wb().coeffs() == uncoupled.q_wb().coeffs());
+  Stage1Options bad;
+  bad.position_coupling = "sometimes";
+  EXPECT_NE(bad.validate(), "");
+}
+
 TEST(Stage1, PropagationIntegratesSpecificForceWithGravity) {
   BiasAwareEkf ekf{Stage1Options{}};
   Stage1Run run;

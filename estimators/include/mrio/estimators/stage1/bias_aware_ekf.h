@@ -49,6 +49,12 @@ struct Stage1Options {
   /// again. Forced at 0.5 m/s, a single side radar's 0.7 s blind spell stopped the filter for good.
   double zero_velocity_max_forced_speed = 0.2;
   int zero_rate_max_gated_in_row = 20;  ///< longer: a slow turn must never reach the bias
+  /// Stage II integrates its position with this filter's attitude, so a heading this filter corrects
+  /// (at a standstill, when the zero rate reveals the gyro bias the drive ran on) was wrong along the
+  /// whole drive before it. The filter tracks the cross-covariance of Stage II's horizontal position
+  /// error with its own state and hands over the position correction a joint filter would make:
+  /// "zero_rate" from the standstill gyro updates only, "all" from every update, "off" none.
+  std::string position_coupling = "zero_rate";
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, Stage1Options& o);
@@ -118,6 +124,11 @@ class BiasAwareEkf {
   Vec3 correctedAccel(const Vec3& accel_b) const;
   const Mat12& covariance() const { return P_; }
   const Stage1Options& options() const { return options_; }
+  /// The horizontal position correction [m, world] owed to Stage II since the last call
+  /// (options().position_coupling); zero when the coupling is off.
+  Eigen::Vector2d takePositionCorrection();
+  /// Cross-covariance of Stage II's horizontal position error with this filter's error state.
+  const Eigen::Matrix<double, 2, 12>& positionCrossCovariance() const { return C_p_; }
 
  private:
   Eigen::Matrix<double, 3, 12> bodyVelocityJacobian() const;
@@ -126,11 +137,15 @@ class BiasAwareEkf {
   bool passStandstillGate(double chi2, int* gated_in_row, int max_in_row) const;
   double zeroRateVariance(int n_samples, double sample_sigma) const;
   double nis(const Vec3& innovation, const Eigen::Matrix<double, 3, 12>& H, const Mat3& R) const;
+  /// `standstill_rate`: a zero-rate update (the position correction is handed over for
+  /// position_coupling "zero_rate").
   template <int M>
   void update(const Eigen::Matrix<double, M, 1>& innovation, const Eigen::Matrix<double, M, 12>& H,
-              const Eigen::Matrix<double, M, M>& R);
+              const Eigen::Matrix<double, M, M>& R, bool standstill_rate = false);
 
   Stage1Options options_;
+  bool couple_position_ = false;      ///< position_coupling is not "off"
+  bool couple_every_update_ = false;  ///< position_coupling "all"
   bool initialized_ = false;
   GateRecovery<3> velocity_gate_;
   int zero_velocity_gated_in_row_ = 0;
@@ -140,6 +155,8 @@ class BiasAwareEkf {
   Vec3 b_a_ = Vec3::Zero();
   Vec3 b_g_ = Vec3::Zero();
   Mat12 P_ = Mat12::Identity();
+  Eigen::Matrix<double, 2, 12> C_p_ = Eigen::Matrix<double, 2, 12>::Zero();
+  Eigen::Vector2d position_correction_ = Eigen::Vector2d::Zero();
 };
 
 }  // namespace mrio

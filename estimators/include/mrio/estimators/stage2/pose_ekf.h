@@ -39,6 +39,8 @@ class PoseEkf2d {
   bool updateSpeed(double z, double variance);
   void updateYaw(double yaw, double variance);
   void updateZeroVelocity();  ///< never gated
+  /// Moves the position by a correction Stage I owes it (BiasAwareEkf::takePositionCorrection).
+  void shiftPosition(const Eigen::Vector2d& dp_w) { x_.head<2>() += dp_w; }
   const Vec4& state() const { return x_; }
   const Mat4& covariance() const { return P_; }
   double speed() const { return x_(2); }
@@ -67,6 +69,8 @@ class PoseEkf3d {
   /// Radar ego-velocity; `v_b_predicted_at_measurement` as in Stage I (late slots).
   bool updateBodyVelocity(const Vec3& z_b, const Mat3& R, const Vec3& v_b_predicted_at_measurement);
   void updateZeroVelocity();
+  /// Moves the horizontal position by a correction Stage I owes it (BiasAwareEkf::takePositionCorrection).
+  void shiftPosition(const Eigen::Vector2d& dp_w) { x_.head<2>() += dp_w; }
   /// Ground-robot constraint (NonHolonomicOptions): v_b.y = 0 with lateral_sigma and v_b.z = 0 with
   /// vertical_sigma (an axis with sigma <= 0 is left out), each chi-square gated at gate_chi2 (1 dof,
   /// <= 0 off). Bit 0 of the result: lateral taken; bit 1: vertical taken.
