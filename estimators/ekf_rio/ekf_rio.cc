@@ -100,6 +100,7 @@ EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
     EkfRioRadarOptions ro = options.radar;
     ro.ransac_seed += static_cast<int>(i);
     frontends_.emplace_back(ro);
+    moving_confirmations_.emplace_back();
     radars_.push_back({rig.radars[i].T_br, options.t_d_0});
   }
   base_dim_ = kNav + kPerRadar * static_cast<int>(rig.radars.size());
@@ -107,11 +108,27 @@ EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
       options.outlier_percentil_radar > 0.001 ? chi2Quantile3(1.0 - options.outlier_percentil_radar) : 0.0;
 }
 
-StandstillDetector::RadarVerdict EkfRio::radarVerdict(const RioRadarVelocity& est) const {
+StandstillDetector::RadarVerdict EkfRio::radarVerdict(const RioRadarVelocity& est, int radar_id,
+                                                      Timestamp t) {
   using Verdict = StandstillDetector::RadarVerdict;
-  if (est.status == RioRadarVelocity::Status::kZeroVelocity) return Verdict::kStatic;
-  if (est.status != RioRadarVelocity::Status::kOk) return Verdict::kNone;
-  return standstill_.verdictForSpeed(est.v_r.norm());
+  MotionConfirmation& confirmation = moving_confirmations_[static_cast<std::size_t>(radar_id)];
+  const Verdict verdict = est.status == RioRadarVelocity::Status::kZeroVelocity ? Verdict::kStatic
+                          : est.status == RioRadarVelocity::Status::kOk
+                              ? standstill_.verdictForSpeed(est.v_r.norm())
+                              : Verdict::kNone;
+  if (verdict != Verdict::kMoving) {
+    confirmation.reset();
+    return verdict;
+  }
+  // A robot at rest behind static clutter removal shows a radar only ghosts and passers-by, whose
+  // solve may read metres per second: "moving" needs that radar's next solve to agree (seed-5
+  // Pixhawk loop: 5.4 m/s from 4 of 5 points ended the initial standstill 4.4 s early, and the
+  // filter, integrating the IMU with no radar to hold it, left the gate for good: 66 m).
+  if (!confirmation.confirm(t, est.v_r, est.cov)) {
+    stats_.count("standstill/unconfirmed_moving_verdicts");
+    return Verdict::kNone;
+  }
+  return verdict;
 }
 
 // ---- initialisation ------------------------------------------------------------------------------
@@ -373,7 +390,7 @@ void EkfRio::addRadarScan(const RadarScan& scan) {
       ScopedTimer timer(stats_, "ego_velocity");
       est = frontends_[static_cast<std::size_t>(scan.radar_id)].estimate(scan, &stats_);
     }
-    standstill_.addRadar(scan.t, radarVerdict(est));
+    standstill_.addRadar(scan.t, radarVerdict(est, scan.radar_id, scan.t));
     stats_.count("radar/before_init");
     return;
   }
@@ -432,7 +449,7 @@ void EkfRio::processScan(PendingScan& s) {
     est = frontends_[static_cast<std::size_t>(id)].estimate(s.scan, &stats_);
   }
   stats_.count(std::string("ego_velocity/") + toString(est.status));
-  standstill_.addRadar(s.scan.t, radarVerdict(est));
+  standstill_.addRadar(s.scan.t, radarVerdict(est, id, s.scan.t));
   const RadarState& radar = radars_[static_cast<std::size_t>(id)];
   RioRadarInputs in;
   in.gyro_mean_b = s.gyro_count > 0 ? Eigen::Vector3d(s.gyro_sum / s.gyro_count)

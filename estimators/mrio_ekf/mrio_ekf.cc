@@ -535,21 +535,10 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
   if (!radar) return;
   if (radar->status != EgoVelocityResult::Status::kOk ||
       radar->v_b.norm() <= options_.standstill.moving_speed || !certainEnoughToMove(*radar)) {
-    moving_candidate_.reset();
+    moving_confirmation_.reset();
     return;
   }
-  // One slot is no proof of motion (a ghost-dominated first scan of a robot at rest reads metres per
-  // second): the next slot must agree, to within both covariances and what 1 m/s^2 could change.
-  if (moving_candidate_) {
-    const double dt = toSeconds(t - moving_candidate_->t);
-    const Eigen::Vector3d d = radar->v_b - moving_candidate_->v_b;
-    const Eigen::Matrix3d S = radar->cov + moving_candidate_->cov + Eigen::Matrix3d::Identity() * dt * dt;
-    if (!(dt > 0.0 && dt <= 0.3 && d.dot(S.ldlt().solve(d)) <= 16.27)) moving_candidate_.reset();
-  }
-  if (!moving_candidate_) {
-    moving_candidate_ = MovingCandidate{t, radar->v_b, radar->cov};
-    return;
-  }
+  if (!moving_confirmation_.confirm(t, radar->v_b, radar->cov)) return;
   {
     std::ostringstream how;
     how << "initialised at t=" << formatTime(t)

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <memory>
 #include <random>
 #include <vector>
@@ -301,6 +302,8 @@ struct SyntheticRun {
   double pressure_from = 0.0;     ///< [s] first reading
   double altitude = 300.0;        ///< [m] of the odometry origin
   double pressure_noise_m = 0.5;  ///< [m] reading noise, as height
+  /// [s] radar 0's first scan from then holds only ghosts: five points whose Doppler reads 5 m/s
+  double ghost_at = -1.0;
 };
 
 double standardPressure(double height_m) {
@@ -350,6 +353,18 @@ void simulate(const SyntheticRun& run, Estimator& est, std::uint32_t seed) {
         RadarScan scan;
         scan.t = fromSeconds(t_stamp);
         scan.radar_id = static_cast<int>(i);
+        if (i == 0 && run.ghost_at >= 0.0 && t_meas >= run.ghost_at && t_meas < run.ghost_at + radar_dt) {
+          for (int g = 0; g < 5; ++g) {
+            const Vec3 d = Vec3(1.0, 0.3 * u(rng), 0.3 * u(rng)).normalized();
+            RadarPoint q;
+            q.p_r = (2.0 + 3.0 * std::abs(u(rng))) * d;
+            q.doppler = -d.dot(Vec3(5.0, 0.0, 0.0)) + 0.03 * n(rng);
+            q.intensity = 15.0;
+            scan.points.push_back(q);
+          }
+          est.addRadarScan(scan);
+          continue;
+        }
         for (const Vec3& s : scatterers) {
           if (t_meas >= run.outage_from) break;
           const Vec3 p_r = T.R().transpose() * (R.transpose() * (s - p) - T.p);
@@ -521,6 +536,27 @@ TEST(EkfRio, FixedInitialPeriodAsPublished) {
   ASSERT_FALSE(est.notes().empty());
   EXPECT_NE(est.notes().front().find("fixed"), std::string::npos) << est.notes().front();
   EXPECT_NEAR(toSeconds(est.stats().counter("init/time_ns")), 2.0, 0.02);
+}
+
+// One scan of ghosts at rest (5 m/s from five coherent points, as multipath behind static clutter
+// removal produces) must not end the initial standstill: that radar's next solve, static again,
+// does not confirm it. Taken as motion, it ended the standstill 1.4 s early here (initialised at
+// ~1.5 s); on a simulated Pixhawk loop the filter then integrated the IMU for 4.4 s with no radar
+// to hold it and left the innovation gate for good (66 m).
+TEST(EkfRio, AGhostScanAtRestDoesNotEndTheInitialStandstill) {
+  SyntheticRun run = twoRadarRun();
+  run.duration = 8.0;
+  run.ghost_at = 1.9;
+  EkfRio est(testOptions(), run.rig);
+  simulate(run, est, 17);
+  ASSERT_TRUE(est.initialized());
+  const double t_init = toSeconds(est.stats().counter("init/time_ns"));
+  std::cout << "initialised at " << t_init << " s (the rig moves from 3.0 s); "
+            << est.stats().counter("standstill/unconfirmed_moving_verdicts")
+            << " unconfirmed moving verdicts\n";
+  EXPECT_GT(t_init, 2.6);
+  EXPECT_LT(t_init, 4.0);
+  EXPECT_GE(est.stats().counter("standstill/unconfirmed_moving_verdicts"), 1);
 }
 
 // A radar outage (20 s of empty scans) with an accelerometer z offset the filter has not seen

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "mrio/core/conventions.h"
+#include "mrio/estimators/common/motion_confirmation.h"
 #include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
 
@@ -355,6 +356,28 @@ TEST(MissingScanFiller, OffWhenAfterPeriodsIsNotPositive) {
   MissingScanFiller filler(0.0, 1);
   for (int k = 0; k < 5; ++k) filler.onScan(scanAt(0.1 * k, 0));
   EXPECT_TRUE(filler.due(fromSeconds(10.0)).empty());
+}
+
+// Two solutions 0.1 s apart confirm motion when they agree to within their covariances and 1 m/s^2
+// of change; a lone ghost reading, a disagreeing pair, a pair too far apart in time or one broken
+// by a non-moving solve does not.
+TEST(MotionConfirmation, TakesTwoAgreeingSolutions) {
+  const Eigen::Matrix3d cov = Eigen::Matrix3d::Identity() * 0.05 * 0.05;
+  const Timestamp t0 = fromSeconds(10.0);
+  MotionConfirmation c;
+  EXPECT_FALSE(c.confirm(t0, Vec3(0.5, 0.0, 0.0), cov));
+  EXPECT_TRUE(c.confirm(t0 + fromSeconds(0.1), Vec3(0.55, 0.02, 0.0), cov));
+  EXPECT_TRUE(c.confirm(t0 + fromSeconds(0.2), Vec3(0.55, 0.0, 0.0), cov));  // driving on
+  EXPECT_FALSE(c.confirm(t0 + fromSeconds(0.3), Vec3(5.0, 0.0, 0.0), cov));  // a ghost
+  EXPECT_FALSE(c.confirm(t0 + fromSeconds(0.4), Vec3(0.5, 0.0, 0.0), cov));  // judged against the ghost
+  EXPECT_TRUE(c.confirm(t0 + fromSeconds(0.5), Vec3(0.5, 0.0, 0.0), cov));
+  EXPECT_FALSE(c.confirm(t0 + fromSeconds(1.0), Vec3(0.5, 0.0, 0.0), cov));  // 0.5 s later: too late
+  c.reset();
+  EXPECT_FALSE(c.confirm(t0 + fromSeconds(1.1), Vec3(0.5, 0.0, 0.0), cov));  // reset: nothing to agree with
+  // 0.7 m/s apart: chi-square 0.49 / (2 x 0.05^2 + 0.1^2) = 33 > 16.27.
+  EXPECT_FALSE(c.confirm(t0 + fromSeconds(1.2), Vec3(1.2, 0.0, 0.0), cov));
+  // 0.3 m/s apart is within 1 m/s^2 of change over 0.1 s and the covariances: chi-square 6.
+  EXPECT_TRUE(c.confirm(t0 + fromSeconds(1.3), Vec3(0.9, 0.0, 0.0), cov));
 }
 
 }  // namespace

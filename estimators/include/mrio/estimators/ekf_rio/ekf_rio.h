@@ -27,6 +27,7 @@
 #include "mrio/core/options_visitor.h"
 #include "mrio/estimators/common/estimator_base.h"
 #include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/motion_confirmation.h"
 #include "mrio/estimators/common/standstill_detector.h"
 #include "mrio/estimators/ekf_rio/ekf_rio_model.h"
 #include "mrio/estimators/estimator.h"
@@ -149,7 +150,8 @@ class EkfRio : public EstimatorBase {
   void propagateCovariance(const Eigen::Vector3d& f, const Eigen::Vector3d& w, double dt, double dt_sample);
   bool isStaticImu(const Eigen::Vector3d& f, const Eigen::Vector3d& w) const;
   /// One radar scan's vote for the standstill detector.
-  StandstillDetector::RadarVerdict radarVerdict(const RioRadarVelocity& est) const;
+  /// The radar's standstill vote; "moving" only once that radar's next solve confirms it.
+  StandstillDetector::RadarVerdict radarVerdict(const RioRadarVelocity& est, int radar_id, Timestamp t);
   void takeClone(PendingScan& s, const Eigen::Vector3d& f, const Eigen::Vector3d& w);
   void processScan(PendingScan& s);
   void removeClone(int index);
@@ -167,6 +169,7 @@ class EkfRio : public EstimatorBase {
   ImuFrontend imu_frontend_;
   StandstillDetector standstill_;
   std::vector<RioRadarFrontend> frontends_;
+  std::vector<MotionConfirmation> moving_confirmations_;  ///< per radar
   std::vector<RadarState> radars_;
 
   bool initialized_ = false;

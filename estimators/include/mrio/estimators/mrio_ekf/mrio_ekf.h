@@ -16,6 +16,7 @@
 #include "mrio/estimators/common/barometer.h"
 #include "mrio/estimators/common/estimator_base.h"
 #include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/motion_confirmation.h"
 #include "mrio/estimators/common/nonholonomic.h"
 #include "mrio/estimators/common/radar_slot.h"
 #include "mrio/estimators/common/standstill_detector.h"
@@ -197,13 +198,8 @@ class MrioEkf : public EstimatorBase {
   void applySilentRadar(double sigma);
   std::optional<double> silentRadarSigma(const std::vector<SlotScan>& scans,
                                          const EgoVelocityResult& ego) const;
-  // First radar solution that says moving, waiting for the next slot to confirm it.
-  struct MovingCandidate {
-    Timestamp t;
-    Eigen::Vector3d v_b;
-    Eigen::Matrix3d cov;
-  };
-  std::optional<MovingCandidate> moving_candidate_;
+  // Initialising while moving takes two agreeing radar solutions.
+  MotionConfirmation moving_confirmation_;
   // AHRS heading drift learned at standstills.
   double ahrs_yaw_offset_ = 0.0;
   std::optional<double> ahrs_static_yaw_;
