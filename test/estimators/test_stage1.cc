@@ -441,6 +441,9 @@ TEST(Stage1, AStandstillsGyroCalibrationHandsStageIIThePositionItsHeadingCost) {
   EXPECT_LT(after.norm(), 0.2 * before.norm());
   // The coupling only watches: the filter's own estimate is the same without it.
   EXPECT_EQ(handed_off, Eigen::Vector2d::Zero());
+  EXPECT_TRUE(uncoupled.positionCrossCovariance().isZero(0.0));
+  // The position error is correlated with the yaw-rate bias (column kBg + 2) after a minute of driving.
+  EXPECT_GT(coupled.positionCrossCovariance().col(BiasAwareEkf::kBg + 2).norm(), 0.0);
   EXPECT_EQ(before_off, before);
   EXPECT_TRUE(coupled.gyroBias() == uncoupled.gyroBias());
   EXPECT_TRUE(coupled.q_wb().coeffs() == uncoupled.q_wb().coeffs());
