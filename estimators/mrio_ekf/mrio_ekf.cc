@@ -9,6 +9,11 @@
 #include "mrio/core/so3.h"
 
 namespace mrio {
+namespace {
+// Zero-rate updates of one stop come every slot; a stop needs several seconds of driving to end and
+// the next to settle, so updates further apart than this belong to separate stops.
+constexpr double kSeparateStopsS = 2.5;
+}  // namespace
 
 void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
   std::string method = toString(o.method);
@@ -250,8 +255,9 @@ void MrioEkf::finish() {
       char buf[320];
       std::snprintf(buf, sizeof(buf),
                     "position coupling (stage1.position_coupling %s): Stage I's heading corrections moved "
-                    "Stage II's position by %.3f m in all, at most %.3f m at once",
-                    options_.stage1.position_coupling.c_str(), position_handed_m_, position_handed_max_m_);
+                    "Stage II's position at %d standstill%s, by up to %.3f m at one",
+                    options_.stage1.position_coupling.c_str(), handover_.standstills,
+                    handover_.standstills == 1 ? "" : "s", handover_.largest_m);
       notes_.push_back(buf);
     }
     notes_.push_back(headingBudgetNote());
@@ -334,9 +340,6 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     if (taken) {
       const double sigma = stage1_.zeroRateSampleSigma(r.sample_sigma);
-      // Zero-rate updates of one stop come every slot; a stop needs several seconds of driving to
-      // end and the next to settle, so updates further apart than this belong to separate stops.
-      constexpr double kSeparateStopsS = 2.5;
       if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > kSeparateStopsS)
         ++gyro_calibration_.standstills;
       gyro_calibration_.last_t = t;
@@ -499,8 +502,14 @@ void MrioEkf::processSlot() {
       stage2_2d_.shiftPosition(dp_w);
     }
     stats_.count("stage2/position_corrections");
-    position_handed_m_ += dp_w.norm();
-    position_handed_max_m_ = std::max(position_handed_max_m_, dp_w.norm());
+    // Each slot's correction is noisy; what a standstill moved in all is their sum.
+    if (handover_.standstills == 0 || toSeconds(t_filter_ - handover_.last_t) > kSeparateStopsS) {
+      ++handover_.standstills;
+      handover_.current.setZero();
+    }
+    handover_.current += dp_w;
+    handover_.last_t = t_filter_;
+    handover_.largest_m = std::max(handover_.largest_m, handover_.current.norm());
   }
 
   NavState state = currentState();

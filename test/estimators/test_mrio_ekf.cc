@@ -459,6 +459,11 @@ TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {
   const double sample_sigma = so.gyro_noise * std::sqrt(200.0);
   const double expected_deg_s = sample_sigma / std::sqrt(seconds * 200.0) / kDeg;
   EXPECT_NEAR(numberAfter(note, "yaw-rate bias to "), expected_deg_s, 0.3 * expected_deg_s) << note;
+  // The note before it: what the position coupling moved (one standstill, before any driving: ~0).
+  ASSERT_GE(r.notes.size(), 2u);
+  const std::string& coupling = r.notes[r.notes.size() - 2];
+  ASSERT_EQ(coupling.rfind("position coupling (stage1.position_coupling zero_rate)", 0), 0u) << coupling;
+  EXPECT_LT(numberAfter(coupling, "by up to "), 0.01) << coupling;
 
   CircleRun moving;
   moving.t_static = -10.0;

@@ -216,8 +216,13 @@ class MrioEkf : public EstimatorBase {
   double imu_dt_sum_ = 0.0;  ///< [s] propagated, for the mean IMU period
   std::int64_t imu_steps_ = 0;
   bool heading_note_added_ = false;
-  double position_handed_m_ = 0.0;      ///< sum of |dp| Stage I handed to Stage II (position_coupling)
-  double position_handed_max_m_ = 0.0;  ///< the largest of them
+  // Position corrections Stage I handed to Stage II (position_coupling), summed per standstill.
+  struct PositionHandover {
+    Eigen::Vector2d current = Eigen::Vector2d::Zero();  ///< of the standstill going on
+    Timestamp last_t = 0;
+    int standstills = 0;
+    double largest_m = 0.0;  ///< the largest net correction of one standstill
+  } handover_;
   MissingScanFiller missing_scans_;
   bool ahrs_trusted_ = true;
   BaroAltimeter baro_;
