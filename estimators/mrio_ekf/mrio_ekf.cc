@@ -251,13 +251,21 @@ void MrioEkf::finish() {
                                         stats_.counter("stage2/nonholonomic_vertical"),
                                         stats_.counter("stage2/nonholonomic_gated")));
   if (initialized() && !heading_note_added_) {
-    if (options_.stage1.position_coupling != "off") {
+    if (options_.stage1.position_coupling == "zero_rate") {
       char buf[320];
       std::snprintf(buf, sizeof(buf),
-                    "position coupling (stage1.position_coupling %s): Stage I's heading corrections moved "
-                    "Stage II's position at %d standstill%s, by up to %.3f m at one",
-                    options_.stage1.position_coupling.c_str(), handover_.standstills,
-                    handover_.standstills == 1 ? "" : "s", handover_.largest_m);
+                    "position coupling (stage1.position_coupling zero_rate): Stage I's heading corrections "
+                    "moved Stage II's position at %d standstill%s, by up to %.3f m at one",
+                    handover_.standstills, handover_.standstills == 1 ? "" : "s", handover_.largest_m);
+      notes_.push_back(buf);
+    } else if (options_.stage1.position_coupling == "all") {
+      char buf[320];
+      std::snprintf(
+          buf, sizeof(buf),
+          "position coupling (stage1.position_coupling all): Stage I's corrections moved Stage II's "
+          "position by %.3f m net over the run, by up to %.3f m at one of %d standstill%s",
+          handover_.total.norm(), handover_.largest_m, handover_.standstills,
+          handover_.standstills == 1 ? "" : "s");
       notes_.push_back(buf);
     }
     notes_.push_back(headingBudgetNote());
@@ -502,14 +510,17 @@ void MrioEkf::processSlot() {
       stage2_2d_.shiftPosition(dp_w);
     }
     stats_.count("stage2/position_corrections");
+    handover_.total += dp_w;
     // Each slot's correction is noisy; what a standstill moved in all is their sum.
-    if (handover_.standstills == 0 || toSeconds(t_filter_ - handover_.last_t) > kSeparateStopsS) {
-      ++handover_.standstills;
-      handover_.current.setZero();
+    if (is_static) {
+      if (handover_.standstills == 0 || toSeconds(t_filter_ - handover_.last_t) > kSeparateStopsS) {
+        ++handover_.standstills;
+        handover_.current.setZero();
+      }
+      handover_.current += dp_w;
+      handover_.last_t = t_filter_;
+      handover_.largest_m = std::max(handover_.largest_m, handover_.current.norm());
     }
-    handover_.current += dp_w;
-    handover_.last_t = t_filter_;
-    handover_.largest_m = std::max(handover_.largest_m, handover_.current.norm());
   }
 
   NavState state = currentState();

@@ -13,8 +13,8 @@ stop among ghosts cost dead reckoning 3.2 m before it learnt to hold one, and th
 sparse frames, taken for standstills, cost mrio-ekf 9 m before the standstill detector learnt that
 a frame it cannot judge says nothing. Dead reckoning's bound stays at session 8's 0.30 m / 2.0 %, now
 1.4x what it measures (its stops are held 0.35 s longer since session 9). mrio-ekf's went 0.12 -> 0.20 m
-in session 17: its Stage I now hands Stage II the position its heading cost at each standstill (mean
-2D over the simulator's five loops 0.130 -> 0.104 m), and on this seed the stop's heading correction
+in session 17: its Stage I now hands Stage II the position its heading corrections imply (mean 2D
+over the simulator's five loops 0.130 -> 0.105 m), and on this seed the stop's heading correction
 overshoots (-0.29 -> +0.20 deg), so the hand-over moves it the wrong way: 0.042 -> 0.096 m, RTE
 0.28 -> 0.41 %.
 

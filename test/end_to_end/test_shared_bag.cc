@@ -100,7 +100,8 @@ TEST_F(SharedBag, ClosesTheLoop) {
             << e.error_3d << " m, yaw " << e.yaw_error_deg << " deg\n";
   // The handheld loop is ~24 m (a wrong extrinsic rotation gives 130 m here).
   EXPECT_NEAR(e.path_length, 23.8, 1.0);
-  // Issue 2's target is <= 0.10 m (the published EKF-RIO ends 0.142 m off); measured 0.065 m.
+  // Issue 2's target is <= 0.10 m (the published EKF-RIO ends 0.142 m off); measured 0.065 m, 0.069 m
+  // since session 17's position coupling.
   // A dropped lever arm, a sign error or an ignored bias end metres away.
   EXPECT_LT(e.error_2d, 0.10);
   // Yaw: gyro calibrated at the first standstill; measured -3.0 deg (EKF-RIO 1.7 deg).
@@ -120,7 +121,8 @@ TEST_F(SharedBag, TheBarometerHoldsTheHeight) {
 }
 
 // Issue 5: the smoother closes the loop closer than its front end. Measured end error 3D: mrio-ekf
-// 0.405 m, mrio-window 0.191 m (2D 0.066 and 0.120 m; before the trail 0.189 and 0.117 m). Its height comes
+// 0.405 m, mrio-window 0.191 m (2D 0.069 and 0.120 m; 0.066 for the EKF before session 17's position
+// coupling; the window before the trail 0.189 and 0.117 m). Its height comes
 // from the barometer in both; the window also refines the tilt with it. Blending the barometer's height
 // corrections out of the output like the others (a bug once, caught by measuring) left it 0.544 m off, above
 // the filter.

@@ -462,8 +462,9 @@ TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {
   // The note before it: what the position coupling moved (one standstill, before any driving: ~0).
   ASSERT_GE(r.notes.size(), 2u);
   const std::string& coupling = r.notes[r.notes.size() - 2];
-  ASSERT_EQ(coupling.rfind("position coupling (stage1.position_coupling zero_rate)", 0), 0u) << coupling;
+  ASSERT_EQ(coupling.rfind("position coupling (stage1.position_coupling all)", 0), 0u) << coupling;
   EXPECT_LT(numberAfter(coupling, "by up to "), 0.01) << coupling;
+  EXPECT_NE(coupling.find("of 1 standstill"), std::string::npos) << coupling;
 
   CircleRun moving;
   moving.t_static = -10.0;

@@ -219,6 +219,7 @@ class MrioEkf : public EstimatorBase {
   // Position corrections Stage I handed to Stage II (position_coupling), summed per standstill.
   struct PositionHandover {
     Eigen::Vector2d current = Eigen::Vector2d::Zero();  ///< of the standstill going on
+    Eigen::Vector2d total = Eigen::Vector2d::Zero();    ///< over the run, moving or not
     Timestamp last_t = 0;
     int standstills = 0;
     double largest_m = 0.0;  ///< the largest net correction of one standstill

@@ -53,8 +53,11 @@ struct Stage1Options {
   /// (at a standstill, when the zero rate reveals the gyro bias the drive ran on) was wrong along the
   /// whole drive before it. The filter tracks the cross-covariance of Stage II's horizontal position
   /// error with its own state and hands over the position correction a joint filter would make:
-  /// "zero_rate" from the standstill gyro updates only, "all" from every update, "off" none.
-  std::string position_coupling = "zero_rate";
+  /// "all" from every update, "zero_rate" from the standstill gyro updates only, "off" none. The two
+  /// agree to 0.005 m on simulated runs that start with a standstill; on starts without one (the
+  /// bias is learnt while driving, and the heading with it) "all" ended 0.78-1.20 m off against
+  /// 1.59-2.26 m for "zero_rate" and 1.09-2.56 m for "off" (session 17).
+  std::string position_coupling = "all";
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, Stage1Options& o);
