@@ -54,9 +54,9 @@ struct Stage1Options {
   /// whole drive before it. The filter tracks the cross-covariance of Stage II's horizontal position
   /// error with its own state and hands over the position correction a joint filter would make:
   /// "all" from every update, "zero_rate" from the standstill gyro updates only, "off" none. The two
-  /// agree to 0.005 m on simulated runs that start with a standstill; on starts without one (the
-  /// bias is learnt while driving, and the heading with it) "all" ended 0.78-1.20 m off against
-  /// 1.59-2.26 m for "zero_rate" and 1.09-2.56 m for "off" (session 17).
+  /// agree to 0.01 m (mean 2D of each group of simulated runs) where a run starts with a standstill;
+  /// on starts without one (the bias is learnt while driving, and the heading with it) "all" ended
+  /// 0.78-1.20 m off against 1.59-2.26 m for "zero_rate" and 1.09-2.56 m for "off" (session 17).
   std::string position_coupling = "all";
   std::string validate() const;
 };
