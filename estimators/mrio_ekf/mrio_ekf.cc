@@ -9,11 +9,16 @@
 #include "mrio/core/so3.h"
 
 namespace mrio {
-namespace {
-// Zero-rate updates of one stop come every slot; a stop needs several seconds of driving to end and
-// the next to settle, so updates further apart than this belong to separate stops.
-constexpr double kSeparateStopsS = 2.5;
-}  // namespace
+
+bool MrioEkf::StopCounter::add(Timestamp t) {
+  // Updates of one stop come every slot; a stop needs several seconds of driving to end and the next
+  // to settle, so updates further apart than this belong to separate stops.
+  constexpr double kSeparateStopsS = 2.5;
+  const bool starts = count == 0 || toSeconds(t - last_t) > kSeparateStopsS;
+  if (starts) ++count;
+  last_t = t;
+  return starts;
+}
 
 void visitOptions(OptionsVisitor& v, EgoVelocityOptions& o) {
   std::string method = toString(o.method);
@@ -251,21 +256,13 @@ void MrioEkf::finish() {
                                         stats_.counter("stage2/nonholonomic_vertical"),
                                         stats_.counter("stage2/nonholonomic_gated")));
   if (initialized() && !heading_note_added_) {
-    if (options_.stage1.position_coupling == "zero_rate") {
+    if (options_.stage1.position_coupling != "off") {
       char buf[320];
       std::snprintf(buf, sizeof(buf),
-                    "position coupling (stage1.position_coupling zero_rate): Stage I's heading corrections "
-                    "moved Stage II's position at %d standstill%s, by up to %.3f m at one",
-                    handover_.standstills, handover_.standstills == 1 ? "" : "s", handover_.largest_m);
-      notes_.push_back(buf);
-    } else if (options_.stage1.position_coupling == "all") {
-      char buf[320];
-      std::snprintf(
-          buf, sizeof(buf),
-          "position coupling (stage1.position_coupling all): Stage I's corrections moved Stage II's "
-          "position by %.3f m net over the run, by up to %.3f m at one of %d standstill%s",
-          handover_.total.norm(), handover_.largest_m, handover_.standstills,
-          handover_.standstills == 1 ? "" : "s");
+                    "position coupling (stage1.position_coupling %s): Stage I's corrections moved Stage II's "
+                    "position by %.3f m net over the run, by up to %.3f m at one of %d standstill%s",
+                    options_.stage1.position_coupling.c_str(), handover_.total.norm(), handover_.largest_m,
+                    handover_.stops.count, handover_.stops.count == 1 ? "" : "s");
       notes_.push_back(buf);
     }
     notes_.push_back(headingBudgetNote());
@@ -296,7 +293,7 @@ std::string MrioEkf::headingBudgetNote() const {
         "to %.4f deg/s (1 sigma; filter at the end: %.4f), ~%.2f deg of heading per minute of "
         "driving. Heading error shrinks as 1/sqrt(standstill time): stop longer or more often "
         "for less.",
-        seconds, gyro_calibration_.standstills, gyro_calibration_.standstills == 1 ? "" : "s",
+        seconds, gyro_calibration_.stops.count, gyro_calibration_.stops.count == 1 ? "" : "s",
         data_sigma * kDeg, filter_sigma * kDeg, data_sigma * kDeg * 60.0);
   }
   return buf;
@@ -348,9 +345,7 @@ bool MrioEkf::applyPendingRates(Timestamp t) {
     stats_.count(taken ? "standstill/zero_rate_updates" : "standstill/zero_rate_gated");
     if (taken) {
       const double sigma = stage1_.zeroRateSampleSigma(r.sample_sigma);
-      if (gyro_calibration_.samples == 0 || toSeconds(t - gyro_calibration_.last_t) > kSeparateStopsS)
-        ++gyro_calibration_.standstills;
-      gyro_calibration_.last_t = t;
+      gyro_calibration_.stops.add(t);
       gyro_calibration_.samples += r.count;
       gyro_calibration_.information += r.count / (sigma * sigma);
     }
@@ -513,12 +508,8 @@ void MrioEkf::processSlot() {
     handover_.total += dp_w;
     // Each slot's correction is noisy; what a standstill moved in all is their sum.
     if (is_static) {
-      if (handover_.standstills == 0 || toSeconds(t_filter_ - handover_.last_t) > kSeparateStopsS) {
-        ++handover_.standstills;
-        handover_.current.setZero();
-      }
+      if (handover_.stops.add(t_filter_)) handover_.current.setZero();
       handover_.current += dp_w;
-      handover_.last_t = t_filter_;
       handover_.largest_m = std::max(handover_.largest_m, handover_.current.norm());
     }
   }
@@ -548,7 +539,8 @@ void MrioEkf::tryInitialize(const EgoVelocityResult* radar) {
     // The window's mean is the first gyro calibration (the zero-rate slots only start after it).
     const double sigma = stage1_.zeroRateSampleSigma(standstillGyroSigma());
     if (standstill_.windowSamples() > 0 && sigma > 0.0) {
-      gyro_calibration_ = {standstill_.windowSamples(), standstill_.windowSamples() / (sigma * sigma), 1, t};
+      gyro_calibration_ = {
+          standstill_.windowSamples(), standstill_.windowSamples() / (sigma * sigma), {1, t}};
     }
     return;
   }

@@ -205,12 +205,18 @@ class MrioEkf : public EstimatorBase {
   std::optional<double> ahrs_static_yaw_;
   bool record_slots_ = false;
   std::vector<SlotRecord> slot_records_;
+  // Counts stops from events that come every slot of a stop (updates > 2.5 s apart: separate stops).
+  struct StopCounter {
+    int count = 0;
+    Timestamp last_t = 0;
+    /// An event at t; true when it starts a new stop.
+    bool add(Timestamp t);
+  };
   // Standstill gyro calibration taken so far: samples and their information (sum n / sigma^2).
   struct GyroCalibration {
     std::int64_t samples = 0;
     double information = 0.0;  ///< [1/(rad/s)^2]
-    int standstills = 0;       ///< separate stops that contributed (updates > 2.5 s apart)
-    Timestamp last_t = 0;
+    StopCounter stops;         ///< separate stops that contributed
   };
   GyroCalibration gyro_calibration_;
   double imu_dt_sum_ = 0.0;  ///< [s] propagated, for the mean IMU period
@@ -220,8 +226,7 @@ class MrioEkf : public EstimatorBase {
   struct PositionHandover {
     Eigen::Vector2d current = Eigen::Vector2d::Zero();  ///< of the standstill going on
     Eigen::Vector2d total = Eigen::Vector2d::Zero();    ///< over the run, moving or not
-    Timestamp last_t = 0;
-    int standstills = 0;
+    StopCounter stops;
     double largest_m = 0.0;  ///< the largest net correction of one standstill
   } handover_;
   MissingScanFiller missing_scans_;
