@@ -12,8 +12,8 @@ mrio-ekf front radar 0.144 m / 0.66 %): a frame, sign or lever-arm error costs m
 stop among ghosts cost dead reckoning 3.2 m before it learnt to hold one, and the front radar's
 sparse frames, taken for standstills, cost mrio-ekf 9 m before the standstill detector learnt that
 a frame it cannot judge says nothing. Dead reckoning's bound stays at session 8's 0.30 m / 2.0 %, now
-1.4x what it measures (its stops are held 0.35 s longer since session 9). mrio-ekf's went 0.12 -> 0.20 m
-in session 17: its Stage I now hands Stage II the position its heading corrections imply (mean 2D
+1.4x what it measures (its stops are held 0.35 s longer since session 9). mrio-ekf's 0.12 m is only 1.25x
+what it measures since session 17: its Stage I now hands Stage II the position its heading corrections imply (mean 2D
 over the simulator's five loops 0.130 -> 0.105 m), and on this seed the stop's heading correction
 overshoots (-0.29 -> +0.20 deg), so the hand-over moves it the wrong way: 0.042 -> 0.096 m, RTE
 0.28 -> 0.41 %.
@@ -33,7 +33,7 @@ PYTHON = '/usr/bin/python3'
 
 # run name -> (estimator, config text or None, max 2D RMSE [m], max RTE [%])
 RUNS = {
-    'mrio-ekf': ('mrio-ekf', None, 0.20, 0.7),
+    'mrio-ekf': ('mrio-ekf', None, 0.12, 0.7),
     'mrio-window': ('mrio-window', None, 0.18, 0.9),
     'dead-reckoning': ('dead-reckoning', None, 0.30, 2.0),
     'mrio-ekf-front': ('mrio-ekf', 'radars:\n  - topic: /radar_front/points\n', 0.30, 1.3),
