@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <cstdlib>
+#include <filesystem>
 
 #include "commands.h"
 #include "mrio/estimators/factory/factory.h"
@@ -49,7 +50,16 @@ void registerCompareCommand(CLI::App& app) {
     req.out_dir = args->out;
     req.jobs = args->jobs;
     const std::vector<CompareRow> rows = compareRuns(req);
-    fmt::print("{}", formatCompareTables(rows));
+    fmt::print("{}{}", formatCompareTables(rows), formatCompareSummary(rows));
+    const std::string csv = (std::filesystem::path(args->out) / "compare.csv").string();
+    bool csv_written = true;
+    try {
+      writeCompareCsv(rows, csv);
+      fmt::print("figures of every run: {}\n", csv);
+    } catch (const std::exception& e) {  // the runs and tables are out already: report, then fail below
+      fmt::print(stderr, "mrio compare: {}\n", e.what());
+      csv_written = false;
+    }
     if (!args->no_plots) {
       std::vector<std::string> notes;
       for (const std::string& png : plotComparison(rows, args->out, &notes)) fmt::print("plot: {}\n", png);
@@ -67,10 +77,8 @@ void registerCompareCommand(CLI::App& app) {
       fmt::print(stderr, "mrio compare: FAILED {} on {} ({}): {}\n", r.estimator, r.bag, r.run_dir, why);
       ++failed;
     }
-    if (failed > 0) {
-      fmt::print(stderr, "mrio compare: {} of {} runs failed\n", failed, rows.size());
-      std::exit(1);
-    }
+    if (failed > 0) fmt::print(stderr, "mrio compare: {} of {} runs failed\n", failed, rows.size());
+    if (failed > 0 || !csv_written) std::exit(1);
   });
 }
 

@@ -3,7 +3,9 @@
 // cover too little), and which rows count as failed.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -135,6 +137,100 @@ TEST(CompareTable, RowsWithoutStatesFailWithTheRunsReason) {
   EXPECT_EQ(rowFailure(no_eval), no_eval.eval_error);
   const std::string table = formatCompareTables({ok, empty});
   EXPECT_CONTAINS(table, "| ekf-rio | failed: no states: ekf-rio output nothing |");
+}
+
+// Row of `estimator` on bag folder out/<bag> with the given 2D RMSE, 3D ATE and RTE.
+CompareRow rowOn(const std::string& bag, const std::string& estimator, double rmse_2d, double ate_3d,
+                 double rte_pct) {
+  CompareRow r = goodRow(estimator, 1.0, 0.0);
+  r.bag = "/bags/" + bag + ".bag";
+  r.bag_dir = "out/" + bag;
+  r.run_dir = r.bag_dir + "/" + estimator;
+  r.errors->rmse_2d = rmse_2d;
+  r.errors->ate_3d = ate_3d;
+  r.errors->rte_pct = rte_pct;
+  return r;
+}
+
+TEST(CompareSummary, MeansMedianAndWorstOverTheBagsPerEstimator) {
+  std::vector<CompareRow> rows = {rowOn("a", "mrio-ekf", 0.1, 0.2, 0.3), rowOn("a", "ekf-rio", 0.5, 1.0, 2.0),
+                                  rowOn("b", "mrio-ekf", 0.3, 0.4, 0.5), rowOn("b", "ekf-rio", 0.7, 1.0, 2.0),
+                                  rowOn("c", "mrio-ekf", 0.2, 0.6, std::nan(""))};
+  rows[0].bias = BiasErrors{0.02, 0.001, 10};
+  rows[2].bias = BiasErrors{0.04, 0.003, 10};
+  // ekf-rio failed on c: left out of its figures, counted and named.
+  CompareRow failed = rowOn("c", "ekf-rio", 0.0, 0.0, 0.0);
+  failed.run.ok = false;
+  failed.run.error = "diverged at t=12.0";
+  failed.errors.reset();
+  rows.push_back(failed);
+  const std::string table = formatCompareSummary(rows);
+  EXPECT_CONTAINS(table, "Over 3 bags");
+  // Means 0.2, median 0.2, worst 0.3 on b; RTE over the runs that have one (c's path was too short);
+  // bias over the runs with a truth; 2 mrad/s = 0.1146 deg/s.
+  EXPECT_CONTAINS(table,
+                  "| mrio-ekf | 3 of 3 | 0.200 | 0.200 | 0.300 (b) | 0.400 | 0.40 | 0.0300 | 0.1146 |");
+  EXPECT_CONTAINS(table, "| ekf-rio | 2 of 3 | 0.600 | 0.600 | 0.700 (b) | 1.000 | 2.00 | - | - |");
+  EXPECT_CONTAINS(table, "left out: ekf-rio on /bags/c.bag: diverged at t=12.0");
+  EXPECT_LACKS(table, "left out: mrio-ekf");
+  // The estimators stay in the order they were run.
+  EXPECT_LT(table.find("| mrio-ekf |"), table.find("| ekf-rio |"));
+}
+
+TEST(CompareSummary, LowCoverageRowsAreLeftOutAndOneBagHasNoSummary) {
+  std::vector<CompareRow> rows = {rowOn("a", "mrio-ekf", 0.1, 0.2, 0.3),
+                                  rowOn("b", "mrio-ekf", 9.0, 9.0, 9.0)};
+  rows[1].coverage = 0.5;
+  const std::string table = formatCompareSummary(rows);
+  EXPECT_CONTAINS(table, "| mrio-ekf | 1 of 2 | 0.100 | 0.100 | 0.100 (a) |");
+  EXPECT_CONTAINS(table, "left out: mrio-ekf on /bags/b.bag: covers only 50.0 % of the run");
+  EXPECT_EQ(formatCompareSummary({rowOn("a", "mrio-ekf", 0.1, 0.2, 0.3)}), "");
+}
+
+TEST(CompareSummary, WithoutGroundTruthTheClosedLoopEndErrors) {
+  std::vector<CompareRow> rows;
+  for (const auto& [bag, e2d] : {std::pair<std::string, double>{"a", 0.1}, {"b", 0.3}}) {
+    CompareRow r = rowOn(bag, "mrio-ekf", 0, 0, 0);
+    r.errors.reset();
+    r.run.ground_truth_path.clear();
+    r.loop->error_2d = e2d;
+    r.loop->error_3d = 2 * e2d;
+    r.loop->error_pct_2d = 10 * e2d;
+    rows.push_back(r);
+  }
+  const std::string table = formatCompareSummary(rows);
+  EXPECT_CONTAINS(table, "| Method | Runs | Mean end 2D [m] |");
+  EXPECT_CONTAINS(table, "| mrio-ekf | 2 of 2 | 0.200 | 0.300 (b) | 0.400 | 2.00 |");
+}
+
+TEST(CompareCsv, OneLinePerRowAndAnUnwritablePathIsNamed) {
+  CompareRow ok = rowOn("a", "mrio-ekf", 0.125, 0.25, 0.5);
+  CompareRow failed = rowOn("a", "ekf-rio", 0, 0, 0);
+  failed.run.ok = false;
+  failed.run.error = "bad \"cloud\" at t=3";
+  failed.errors.reset();
+  failed.loop.reset();
+  const std::string path = ::testing::TempDir() + "/mrio_compare_test.csv";
+  writeCompareCsv({ok, failed}, path);
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[0].rfind("bag,estimator,run_dir,ok,rmse_2d_m,", 0), 0u);
+  EXPECT_EQ(lines[1].rfind("\"/bags/a.bag\",\"mrio-ekf\",\"out/a/mrio-ekf\",1,0.125,", 0), 0u) << lines[1];
+  // Missing figures are empty fields, the reason is quoted with its quotes doubled.
+  EXPECT_NE(lines[2].find(",0,,,,,,,,,,,,"), std::string::npos) << lines[2];
+  EXPECT_NE(lines[2].find("\"bad \"\"cloud\"\" at t=3\""), std::string::npos) << lines[2];
+  // Same number of fields on every line (no comma inside the quoted fields here).
+  const auto fields = [](const std::string& l) { return std::count(l.begin(), l.end(), ','); };
+  EXPECT_EQ(fields(lines[1]), fields(lines[0]));
+  EXPECT_EQ(fields(lines[2]), fields(lines[0]));
+  try {
+    writeCompareCsv({ok}, "/nonexistent_dir/x/compare.csv");
+    FAIL() << "no error for an unwritable path";
+  } catch (const std::runtime_error& e) {
+    EXPECT_CONTAINS(std::string(e.what()), "/nonexistent_dir/x/compare.csv");
+  }
 }
 
 }  // namespace

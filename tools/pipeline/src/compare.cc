@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -201,6 +202,34 @@ std::vector<CompareRow> compareRuns(const CompareRequest& req) {
   return rows;
 }
 
+namespace {
+
+bool lowCoverage(const CompareRow& r) { return std::isfinite(r.coverage) && r.coverage < kMinCoverage; }
+
+std::string formatNumber(double v, int prec) {
+  return std::isfinite(v) ? fmt::format("{:.{}f}", v, prec) : "-";
+}
+
+double meanOf(const std::vector<double>& v) {
+  double sum = 0.0;
+  int n = 0;
+  for (double x : v)
+    if (std::isfinite(x)) sum += x, ++n;
+  return n > 0 ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
+double medianOf(std::vector<double> v) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const std::size_t h = v.size() / 2;
+  return v.size() % 2 == 1 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+}
+
+constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
+
+}  // namespace
+
 std::string formatCompareTables(const std::vector<CompareRow>& rows) {
   std::map<std::string, std::vector<const CompareRow*>> by_bag;  // by folder: the same bag twice is two
   std::vector<std::string> order;
@@ -209,12 +238,8 @@ std::string formatCompareTables(const std::vector<CompareRow>& rows) {
     by_bag[r.bag_dir].push_back(&r);
   }
   std::string out;
-  const auto num = [](double v, int prec) {
-    return std::isfinite(v) ? fmt::format("{:.{}f}", v, prec) : "-";
-  };
-  const auto low = [](const CompareRow* r) {
-    return std::isfinite(r->coverage) && r->coverage < kMinCoverage;
-  };
+  const auto num = formatNumber;
+  const auto low = [](const CompareRow* r) { return lowCoverage(*r); };
   const auto coverage = [&](const CompareRow* r) {
     return std::isfinite(r->coverage) ? fmt::format("{:.1f}{}", 100.0 * r->coverage, low(r) ? " LOW" : "")
                                       : std::string("-");
@@ -273,11 +298,113 @@ std::string formatCompareTables(const std::vector<CompareRow>& rows) {
       for (const CompareRow* r : list)
         if (r->bias)
           out += fmt::format("| {} | {} | {} |\n", r->estimator, num(r->bias->accel_rms, 4),
-                             num(r->bias->gyro_rms * (180.0 / 3.14159265358979323846), 4));
+                             num(r->bias->gyro_rms * kDegPerRad, 4));
       out += fmt::format("(against the simulator's true biases, after the first {:.0f} s)\n", kBiasAfterS);
     }
   }
   return out;
+}
+
+std::string formatCompareSummary(const std::vector<CompareRow>& rows) {
+  std::set<std::string> bags;
+  for (const CompareRow& r : rows) bags.insert(r.bag_dir);
+  if (bags.size() < 2) return "";
+  std::vector<std::string> order;  // estimators in the order they were asked for
+  std::map<std::string, std::vector<const CompareRow*>> by_est;
+  for (const CompareRow& r : rows) {
+    if (!by_est.count(r.estimator)) order.push_back(r.estimator);
+    by_est[r.estimator].push_back(&r);
+  }
+  const bool any_gt = std::any_of(rows.begin(), rows.end(), [](const CompareRow& r) { return r.errors; });
+  std::string out = fmt::format("\nOver {} bags (mean of the per-bag figures):\n", bags.size());
+  out +=
+      any_gt
+          ? "| Method | Runs | Mean 2D RMSE [m] | Median 2D RMSE [m] | Worst 2D RMSE [m] | Mean 3D ATE [m] | "
+            "Mean RTE [%] | Mean accel bias [m/s^2] | Mean gyro bias [deg/s] | Real time x (median) "
+            "|\n|---|---|---|---|---|---|---|---|---|---|\n"
+          : "| Method | Runs | Mean end 2D [m] | Worst end 2D [m] | Mean end 3D [m] | Mean end 2D [% of "
+            "path] | Real time x (median) |\n|---|---|---|---|---|---|---|\n";
+  std::vector<std::string> left_out;
+  for (const std::string& est : order) {
+    std::vector<double> e2d, e3d, rte, acc, gyr, rtf, pct;
+    const CompareRow* worst = nullptr;
+    for (const CompareRow* r : by_est[est]) {
+      const std::string why = rowFailure(*r);
+      const bool usable = why.empty() && (any_gt ? r->errors.has_value() : r->loop.has_value());
+      if (!usable || lowCoverage(*r)) {
+        left_out.push_back(
+            fmt::format("{} on {}: {}", est, r->bag,
+                        !usable ? (why.empty() ? "no ground truth" : why)
+                                : fmt::format("covers only {:.1f} % of the run", 100.0 * r->coverage)));
+        continue;
+      }
+      const double v = any_gt ? r->errors->rmse_2d : r->loop->error_2d;
+      const double w = !worst ? -1.0 : any_gt ? worst->errors->rmse_2d : worst->loop->error_2d;
+      if (!worst || v > w) worst = r;
+      e2d.push_back(v);
+      e3d.push_back(any_gt ? r->errors->ate_3d : r->loop->error_3d);
+      if (any_gt) rte.push_back(r->errors->rte_pct);
+      if (!any_gt) pct.push_back(r->loop->error_pct_2d);
+      if (r->bias) acc.push_back(r->bias->accel_rms), gyr.push_back(r->bias->gyro_rms * kDegPerRad);
+      rtf.push_back(r->run.realTimeFactor());
+    }
+    const std::string runs = fmt::format("{} of {}", e2d.size(), by_est[est].size());
+    const std::string worst_cell =
+        worst
+            ? fmt::format("{} ({})", formatNumber(any_gt ? worst->errors->rmse_2d : worst->loop->error_2d, 3),
+                          fs::path(worst->bag_dir).filename().string())
+            : "-";
+    if (any_gt)
+      out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", est, runs,
+                         formatNumber(meanOf(e2d), 3), formatNumber(medianOf(e2d), 3), worst_cell,
+                         formatNumber(meanOf(e3d), 3), formatNumber(meanOf(rte), 2),
+                         formatNumber(meanOf(acc), 4), formatNumber(meanOf(gyr), 4),
+                         formatNumber(medianOf(rtf), 0));
+    else
+      out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", est, runs, formatNumber(meanOf(e2d), 3),
+                         worst_cell, formatNumber(meanOf(e3d), 3), formatNumber(meanOf(pct), 2),
+                         formatNumber(medianOf(rtf), 0));
+  }
+  if (!any_gt)
+    out += "(no ground truth: closed-loop end errors, the start pose taken as the true end pose)\n";
+  for (const std::string& s : left_out) out += "left out: " + s + "\n";
+  return out;
+}
+
+void writeCompareCsv(const std::vector<CompareRow>& rows, const std::string& path) {
+  std::string text =
+      "bag,estimator,run_dir,ok,rmse_2d_m,rmse_x_m,rmse_y_m,rmse_yaw_deg,ate_3d_m,rte_pct,gt_path_m,"
+      "end_2d_m,end_3d_m,end_yaw_deg,path_m,coverage_pct,accel_bias_rms,gyro_bias_rms_deg_s,real_time_factor,"
+      "failure\n";
+  const auto num = [](double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : std::string(); };
+  const auto quoted = [](const std::string& s) {
+    std::string q = "\"";
+    for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c == '\n' ? ' ' : c);
+    return q + "\"";
+  };
+  for (const CompareRow& r : rows) {
+    const std::string why = rowFailure(r);
+    text += fmt::format("{},{},{},{},", quoted(r.bag), quoted(r.estimator), quoted(r.run_dir),
+                        why.empty() ? 1 : 0);
+    if (r.errors)
+      text += fmt::format("{},{},{},{},{},{},{},", num(r.errors->rmse_2d), num(r.errors->rmse_x),
+                          num(r.errors->rmse_y), num(r.errors->rmse_yaw_deg), num(r.errors->ate_3d),
+                          num(r.errors->rte_pct), num(r.errors->gt_path_length));
+    else
+      text += ",,,,,,,";
+    if (r.loop)
+      text += fmt::format("{},{},{},{},", num(r.loop->error_2d), num(r.loop->error_3d),
+                          num(r.loop->yaw_error_deg), num(r.loop->path_length));
+    else
+      text += ",,,,";
+    text += fmt::format("{},", num(100.0 * r.coverage));
+    text += r.bias ? fmt::format("{},{},", num(r.bias->accel_rms), num(r.bias->gyro_rms * kDegPerRad)) : ",,";
+    text += fmt::format("{},{}\n", r.run.states > 0 ? num(r.run.realTimeFactor()) : "", quoted(why));
+  }
+  FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) throw std::runtime_error(fmt::format("{}: cannot be written", path));
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  if (std::fclose(f) != 0 || !ok) throw std::runtime_error(fmt::format("{}: write failed", path));
 }
 
 std::vector<std::string> plotComparison(const std::vector<CompareRow>& rows, const std::string& out_dir,

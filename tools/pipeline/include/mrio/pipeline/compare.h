@@ -78,6 +78,16 @@ std::vector<CompareRow> compareRuns(const CompareRequest& request);
 /// closed-loop end error, coverage (flagged below kMinCoverage, with a note) and real-time factor;
 /// for simulated bags a second table with the bias errors.
 std::string formatCompareTables(const std::vector<CompareRow>& rows);
+/// Across bags, per estimator (for two or more bags): the mean, median and worst 2D RMSE (the
+/// worst named by its bag folder), mean 3D ATE, RTE and bias errors, and the median real-time factor;
+/// without ground truth the mean closed-loop end errors instead. Failed rows and rows flagged for low
+/// coverage are left out of the figures, counted in the Runs column ("4 of 5") and named in a note.
+/// Empty for a single bag.
+std::string formatCompareSummary(const std::vector<CompareRow>& rows);
+/// One line per row with every figure of the tables (empty fields where a figure is missing) and the
+/// row's failure, for spreadsheets and scripts. Throws std::runtime_error naming the file when it
+/// cannot be written.
+void writeCompareCsv(const std::vector<CompareRow>& rows, const std::string& path);
 /// Runs tools/plot_run.py (Debian python3-matplotlib) for each bag; returns the PNG paths written
 /// (empty, with a note in `notes`, when Python or matplotlib is missing).
 std::vector<std::string> plotComparison(const std::vector<CompareRow>& rows, const std::string& out_dir,
