@@ -64,5 +64,43 @@ TEST(BiasTruth, OtherJsonIsNotASidecar) {
   EXPECT_FALSE(readSimSidecar((tmp.path() / "missing.json").string(), &error).has_value());
 }
 
+// The second simulator's X.truth.json: t0 in seconds, t_rel, the IMU turned -90 deg about z
+// (imu x = body -y, imu y = body x), as tools/scripts/independent_sim.py mounts it.
+TEST(BiasTruth, TheSecondSimulatorsTruthFileInTheBodyFrame) {
+  const test::TempDir tmp("mrio_bias_truth_second");
+  const std::string json = (tmp.path() / "run.truth.json").string(), csv = (tmp.path() / "bias.csv").string();
+  write(json, R"({"generator": "tools/scripts/independent_sim.py", "t0": 1700000000,
+    "extrinsics": {"imu_link": {"parent": "base_link", "translation": [0, 0, 0],
+      "rotation_xyzw": [0.0, 0.0, -0.7071067811865475, 0.7071067811865476]}},
+    "bias_history": {"t_rel": [0, 100], "stamp": [1700000000, 1700000100],
+      "accel": [[0.1, 0.0, 0.0], [0.1, 0.0, 0.0]], "gyro": [[0.0, 0.002, 0.0], [0.0, 0.002, 0.0]]}})");
+  std::string error;
+  const std::optional<TrueBiasHistory> truth = readSimSidecar(json, &error);
+  ASSERT_TRUE(truth.has_value()) << error;
+  // imu x (0.1) is body -y; imu y (0.002) is body x: estimates exactly that at 50 s have no error.
+  write(csv,
+        "t,bax,bay,baz,sigma_bax,sigma_bay,sigma_baz,bgx,bgy,bgz\n"
+        "1700000050.0,0.0,-0.1,0.0,0.1,0.1,0.1,0.002,0.0,0.0\n");
+  std::optional<BiasErrors> e = biasErrors(csv, *truth, 10.0);
+  ASSERT_TRUE(e.has_value());
+  EXPECT_NEAR(e->accel_rms, 0.0, 1e-9);
+  EXPECT_NEAR(e->gyro_rms, 0.0, 1e-9);
+  // The same figures left in the IMU frame are wrong by the rotation.
+  write(csv,
+        "t,bax,bay,baz,sigma_bax,sigma_bay,sigma_baz,bgx,bgy,bgz\n"
+        "1700000050.0,0.1,0.0,0.0,0.1,0.1,0.1,0.0,0.002,0.0\n");
+  e = biasErrors(csv, *truth, 10.0);
+  ASSERT_TRUE(e.has_value());
+  EXPECT_NEAR(e->accel_rms, 0.1 * std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(e->gyro_rms, 0.002 * std::sqrt(2.0), 1e-9);
+  // Without the IMU's mounting the file is refused, naming it.
+  write(
+      json,
+      R"({"t0": 1, "bias_history": {"t_rel": [0, 1], "accel": [[0,0,0],[0,0,0]], "gyro": [[0,0,0],[0,0,0]]}})");
+  EXPECT_FALSE(readSimSidecar(json, &error).has_value());
+  EXPECT_NE(error.find("run.truth.json"), std::string::npos) << error;
+  EXPECT_NE(error.find("imu_link"), std::string::npos) << error;
+}
+
 }  // namespace
 }  // namespace mrio

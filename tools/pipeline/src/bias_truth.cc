@@ -23,6 +23,35 @@ Eigen::Vector3d interpolate(const std::vector<double>& t, const std::vector<Eige
   const double s = (x - t[j - 1]) / (t[j] - t[j - 1]);
   return (1.0 - s) * v[j - 1] + s * v[j];
 }
+Eigen::Matrix3d rotationXyzw(const YAML::Node& q) {
+  return Eigen::Quaterniond(q[3].as<double>(), q[0].as<double>(), q[1].as<double>(), q[2].as<double>())
+      .normalized()
+      .toRotationMatrix();
+}
+
+// tools/scripts/independent_sim.py's X.truth.json: bias_history {t_rel, accel, gyro} in imu_link
+// from t0 [s], the IMU's pose in extrinsics.imu_link.
+template <typename Fail>
+std::optional<TrueBiasHistory> readSecondSimulator(const YAML::Node& root, const Fail& fail) {
+  const YAML::Node h = root["bias_history"], t = h["t_rel"], a = h["accel"], g = h["gyro"];
+  if (!root["t0"]) return fail("bias_history without t0");
+  if (!t.IsSequence() || a.size() != t.size() || g.size() != t.size() || t.size() < 2)
+    return fail("bias_history arrays missing or of different lengths");
+  TrueBiasHistory out;
+  out.t0 = fromSeconds(root["t0"].as<double>());
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    out.t_s.push_back(t[i].as<double>());
+    out.accel_i.push_back(vec3(a[i]));
+    out.gyro_i.push_back(vec3(g[i]));
+    if (i > 0 && !(out.t_s[i] > out.t_s[i - 1])) return fail("bias_history.t_rel not increasing");
+  }
+  const YAML::Node ext = root["extrinsics"];
+  const YAML::Node imu = ext && ext.IsMap() ? ext["imu_link"] : YAML::Node();
+  const YAML::Node q = imu && imu.IsMap() ? imu["rotation_xyzw"] : YAML::Node();
+  if (!q || !q.IsSequence() || q.size() != 4) return fail("no extrinsics.imu_link.rotation_xyzw");
+  out.R_bi = rotationXyzw(q);
+  return out;
+}
 }  // namespace
 
 std::optional<TrueBiasHistory> readSimSidecar(const std::string& json_path, std::string* error) {
@@ -37,6 +66,7 @@ std::optional<TrueBiasHistory> readSimSidecar(const std::string& json_path, std:
     return fail(e.what());
   }
   try {
+    if (root["bias_history"] && root["bias_history"]["t_rel"]) return readSecondSimulator(root, fail);
     const YAML::Node h = root["bias_history"];
     if (!h || !root["t0_ns"]) return fail("no bias_history / t0_ns (not an `mrio sim` sidecar)");
     if (h["frame"].as<std::string>() != "imu") return fail("bias_history.frame is not imu");
@@ -52,11 +82,7 @@ std::optional<TrueBiasHistory> readSimSidecar(const std::string& json_path, std:
       if (i > 0 && !(out.t_s[i] > out.t_s[i - 1])) return fail("bias_history.t_s not increasing");
     }
     const YAML::Node q = root["rig"]["imu"]["T_bi"]["rotation_xyzw"];
-    if (q && q.IsSequence() && q.size() == 4)
-      out.R_bi =
-          Eigen::Quaterniond(q[3].as<double>(), q[0].as<double>(), q[1].as<double>(), q[2].as<double>())
-              .normalized()
-              .toRotationMatrix();
+    if (q && q.IsSequence() && q.size() == 4) out.R_bi = rotationXyzw(q);
     return out;
   } catch (const YAML::Exception& e) {
     return fail(std::string("unexpected content: ") + e.what());

@@ -60,14 +60,14 @@ void evaluateRow(CompareRow& row, Alignment alignment) {
   }
 }
 
-// `mrio sim` writes FILE.json beside FILE.bag with the true bias history.
-fs::path sidecarOf(const std::string& bag) { return fs::path(bag).replace_extension(".json"); }
-
-/// The sidecar's true biases, if the bag has one (nullopt too for some other JSON beside it).
+/// The true biases beside a simulated bag, if it has them: `mrio sim` writes FILE.json,
+/// tools/scripts/independent_sim.py FILE.truth.json (nullopt too for some other JSON there).
 std::optional<TrueBiasHistory> trueBiasesOf(const std::string& bag) {
-  const fs::path sidecar = sidecarOf(bag);
-  if (!fs::exists(sidecar)) return std::nullopt;
-  return readSimSidecar(sidecar.string());
+  for (const char* ext : {".json", ".truth.json"}) {
+    const fs::path sidecar = fs::path(bag).replace_extension(ext);
+    if (fs::exists(sidecar)) return readSimSidecar(sidecar.string());
+  }
+  return std::nullopt;
 }
 
 void evaluateBias(CompareRow& row, const std::optional<TrueBiasHistory>& truth) {
@@ -432,7 +432,7 @@ std::vector<std::string> plotComparison(const std::vector<CompareRow>& rows, con
     for (const CompareRow* r : list) cmd += " " + shellQuote(r->run_dir);
     if (!list.front()->run.ground_truth_path.empty())
       cmd += " --gt " + shellQuote(list.front()->run.ground_truth_path);
-    const fs::path sidecar = sidecarOf(bag);
+    const fs::path sidecar = fs::path(bag).replace_extension(".json");  // plot_run.py reads `mrio sim`'s
     if (fs::exists(sidecar)) cmd += " --truth " + shellQuote(sidecar.string());
     cmd += " --title " + shellQuote(folder) + " >/dev/null 2>&1";
     if (std::system(cmd.c_str()) == 0) {

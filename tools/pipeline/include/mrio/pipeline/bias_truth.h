@@ -1,5 +1,6 @@
 #pragma once
-// The true IMU biases `mrio sim` writes beside its bag (FILE.json), and how far an estimator's
+// The true IMU biases a simulator writes beside its bag (`mrio sim`: FILE.json; the second simulator,
+// tools/scripts/independent_sim.py: FILE.truth.json), and how far an estimator's
 // bias.csv is from them: the bias figures `mrio compare` prints for simulated runs.
 #include <Eigen/Core>
 #include <optional>

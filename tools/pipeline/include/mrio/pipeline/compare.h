@@ -34,7 +34,7 @@ struct CompareRow {
   RunResult run;
   std::optional<TrajectoryErrors> errors;  ///< with ground truth
   std::optional<ClosedLoopError> loop;     ///< always (closed-loop end error)
-  /// Against the true biases of an `mrio sim` bag (its FILE.json), after the first kBiasAfterS.
+  /// Against the true biases of a simulated bag (FILE.json or FILE.truth.json), after the first kBiasAfterS.
   std::optional<BiasErrors> bias;
   std::string eval_error;  ///< why errors are missing
   /// Share of the run the estimate covers: with ground truth, of the ground-truth path driven while
