@@ -19,7 +19,11 @@ struct Stage1Options {
   // the accelerometer offset walk is loose on purpose: it also absorbs temperature drift and
   // gravity-projection errors on slopes (the paper's point).
   double accel_noise = 0.02;  ///< [m/s^2/sqrt(Hz)]
-  double gyro_noise = 5e-4;   ///< [rad/s/sqrt(Hz)] datasheets: 6e-5 (VN-100) to 2e-4 (ADIS16448), + vibration
+  /// [rad/s/sqrt(Hz)] datasheets: 6e-5 (VN-100), 7e-5 (Pixhawk class) to 2e-4 (ADIS16448). Also the
+  /// window's preintegration noise. 5e-4 (until session 18) let tilt take what was accelerometer bias:
+  /// 2e-4 lowered mrio-ekf's mean 3D ATE on five of six groups of simulated runs (by 0.006-0.037 m; 2D
+  /// within 0.003 m) and the window's accelerometer bias error on all six (by 6-38 %).
+  double gyro_noise = 2e-4;
   /// [m/s^3/sqrt(Hz)] a cold MEMS IMU drifts by tenths of m/s^2 over minutes; 4e-3 lowered the 3D
   /// error over ten simulated six-radar runs by 12 % against 2e-3 with 2D unchanged (session-3 note)
   double accel_bias_walk = 4e-3;
