@@ -32,6 +32,11 @@ add_test(NAME CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop
 set_tests_properties(CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop PROPERTIES
   SKIP_RETURN_CODE 77 TIMEOUT 600)
 
+# tools/scripts/accuracy_bench.sh (the README's tables) on two seeds of one group, and its argument errors.
+add_test(NAME AccuracyBench.TwoSeedsOfOneGroupPrintTheirSummary
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/end_to_end/test_accuracy_bench.sh $<TARGET_FILE:mrio>)
+set_tests_properties(AccuracyBench.TwoSeedsOfOneGroupPrintTheirSummary PROPERTIES TIMEOUT 600)
+
 # The live node on a real ROS master (roscore, rosbag play), against the offline run of the same
 # bag. Skipped (exit 77) where Debian's python3-roslaunch / python3-rosbag are missing; serial
 # because the player runs at 4x real time.

@@ -59,6 +59,12 @@ simulate() {
 status=0
 IFS=',' read -r -a groups <<<"$GROUPS_ARG"
 for group in "${groups[@]}"; do
+  case "$group" in
+    loop-pixhawk | loop-vn100 | slope-pixhawk | slope-vn100 | indep-loop | indep-slope) ;;
+    *) echo "accuracy_bench: unknown group '$group' (see --help)" >&2; exit 2 ;;
+  esac
+done
+for group in "${groups[@]}"; do
   bags=()
   for seed in $(seq 1 "$SEEDS"); do
     echo "accuracy_bench: $group seed $seed" >&2
