@@ -324,6 +324,10 @@ std::string formatCompareSummary(const std::vector<CompareRow>& rows) {
             "|\n|---|---|---|---|---|---|---|---|---|---|\n"
           : "| Method | Runs | Mean end 2D [m] | Worst end 2D [m] | Mean end 3D [m] | Mean end 2D [% of "
             "path] | Real time x (median) |\n|---|---|---|---|---|---|---|\n";
+  // The row's plan-view figure: 2D RMSE with ground truth, else the closed-loop end error.
+  const auto plan_error = [any_gt](const CompareRow& r) {
+    return any_gt ? r.errors->rmse_2d : r.loop->error_2d;
+  };
   std::vector<std::string> left_out;
   for (const std::string& est : order) {
     std::vector<double> e2d, e3d, rte, acc, gyr, rtf, pct;
@@ -338,22 +342,25 @@ std::string formatCompareSummary(const std::vector<CompareRow>& rows) {
                                 : fmt::format("covers only {:.1f} % of the run", 100.0 * r->coverage)));
         continue;
       }
-      const double v = any_gt ? r->errors->rmse_2d : r->loop->error_2d;
-      const double w = !worst ? -1.0 : any_gt ? worst->errors->rmse_2d : worst->loop->error_2d;
-      if (!worst || v > w) worst = r;
-      e2d.push_back(v);
-      e3d.push_back(any_gt ? r->errors->ate_3d : r->loop->error_3d);
-      if (any_gt) rte.push_back(r->errors->rte_pct);
-      if (!any_gt) pct.push_back(r->loop->error_pct_2d);
-      if (r->bias) acc.push_back(r->bias->accel_rms), gyr.push_back(r->bias->gyro_rms * kDegPerRad);
+      if (!worst || plan_error(*r) > plan_error(*worst)) worst = r;
+      e2d.push_back(plan_error(*r));
+      if (any_gt) {
+        e3d.push_back(r->errors->ate_3d);
+        rte.push_back(r->errors->rte_pct);
+      } else {
+        e3d.push_back(r->loop->error_3d);
+        pct.push_back(r->loop->error_pct_2d);
+      }
+      if (r->bias) {
+        acc.push_back(r->bias->accel_rms);
+        gyr.push_back(r->bias->gyro_rms * kDegPerRad);
+      }
       rtf.push_back(r->run.realTimeFactor());
     }
     const std::string runs = fmt::format("{} of {}", e2d.size(), by_est[est].size());
-    const std::string worst_cell =
-        worst
-            ? fmt::format("{} ({})", formatNumber(any_gt ? worst->errors->rmse_2d : worst->loop->error_2d, 3),
-                          fs::path(worst->bag_dir).filename().string())
-            : "-";
+    const std::string worst_cell = worst ? fmt::format("{} ({})", formatNumber(plan_error(*worst), 3),
+                                                       fs::path(worst->bag_dir).filename().string())
+                                         : "-";
     if (any_gt)
       out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", est, runs,
                          formatNumber(meanOf(e2d), 3), formatNumber(medianOf(e2d), 3), worst_cell,
