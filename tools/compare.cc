@@ -21,7 +21,8 @@ void registerCompareCommand(CLI::App& app) {
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("compare",
                                      "Run several estimators on several bags in parallel and tabulate "
-                                     "their errors (the paper's table)");
+                                     "their errors (the paper's table per bag, a summary over the bags, "
+                                     "OUT/compare.csv)");
   cmd->add_option("bags", args->bags, "ROS 1 bags")->required()->check(CLI::ExistingFile);
   cmd->add_option("--config,-c", args->config, "YAML config shared by all runs")->check(CLI::ExistingFile);
   cmd->add_option(
