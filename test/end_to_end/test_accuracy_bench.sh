@@ -25,4 +25,9 @@ rc=0
 rc=0
 "$ROOT/tools/scripts/accuracy_bench.sh" --groups nowhere --seeds 1 --mrio "$MRIO" -o "$OUT/y" >/dev/null 2>"$OUT/err1" || rc=$?
 [ "$rc" -eq 2 ] && grep -q "unknown group 'nowhere'" "$OUT/err1" || fail "unknown group: rc $rc, $(cat "$OUT/err1")"
+# A simulator that fails stops the bench, naming the group, the seed and the log, and leaves no bag.
+rc=0
+"$ROOT/tools/scripts/accuracy_bench.sh" --seeds 1 --groups loop-vn100 --mrio /bin/false -o "$OUT/z" >/dev/null 2>"$OUT/err2" || rc=$?
+[ "$rc" -eq 1 ] && grep -q "simulating loop-vn100 seed 1 failed" "$OUT/err2" || fail "failing simulator: rc $rc, $(cat "$OUT/err2")"
+[ ! -e "$OUT/z/bags/loop-vn100_1.bag" ] || fail "a failed simulation left its bag"
 echo "accuracy_bench: ok"

@@ -39,21 +39,18 @@ case "$SEEDS" in '' | *[!0-9]* | 0) echo "accuracy_bench: --seeds must be a posi
 PY=/usr/bin/python3  # Debian's, where python3-rosbag and python3-numpy are installed
 mkdir -p "$OUT/bags"
 
-# simulate GROUP SEED -> path of the bag (generated once)
+# simulate GROUP SEED BAG: writes BAG (and its ground truth and truth sidecar) unless it exists
 simulate() {
-  local group=$1 seed=$2 bag="$OUT/bags/$1_$2.bag"
-  if [ ! -f "$bag" ]; then
-    case "$group" in
-      loop-pixhawk) "$MRIO" sim -s tunnel_loop --imu pixhawk --seed "$seed" --out "$bag" >/dev/null ;;
-      loop-vn100) "$MRIO" sim -s tunnel_loop --imu vn100 --seed "$seed" --out "$bag" >/dev/null ;;
-      slope-pixhawk) "$MRIO" sim -s slope --imu pixhawk --seed "$seed" --out "$bag" >/dev/null ;;
-      slope-vn100) "$MRIO" sim -s slope --imu vn100 --seed "$seed" --out "$bag" >/dev/null ;;
-      indep-loop) "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario loop --seed "$seed" -o "$bag" >/dev/null ;;
-      indep-slope) "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario slope --seed "$seed" -o "$bag" >/dev/null ;;
-      *) echo "accuracy_bench: unknown group '$group'" >&2; exit 2 ;;
-    esac
-  fi
-  echo "$bag"
+  local group=$1 seed=$2 bag=$3
+  [ -f "$bag" ] && return 0
+  case "$group" in
+    loop-pixhawk) "$MRIO" sim -s tunnel_loop --imu pixhawk --seed "$seed" --out "$bag" ;;
+    loop-vn100) "$MRIO" sim -s tunnel_loop --imu vn100 --seed "$seed" --out "$bag" ;;
+    slope-pixhawk) "$MRIO" sim -s slope --imu pixhawk --seed "$seed" --out "$bag" ;;
+    slope-vn100) "$MRIO" sim -s slope --imu vn100 --seed "$seed" --out "$bag" ;;
+    indep-loop) "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario loop --seed "$seed" -o "$bag" ;;
+    indep-slope) "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario slope --seed "$seed" -o "$bag" ;;
+  esac
 }
 
 status=0
@@ -68,7 +65,14 @@ for group in "${groups[@]}"; do
   bags=()
   for seed in $(seq 1 "$SEEDS"); do
     echo "accuracy_bench: $group seed $seed" >&2
-    bags+=("$(simulate "$group" "$seed")")
+    bag="$OUT/bags/${group}_$seed.bag"
+    if ! simulate "$group" "$seed" "$bag" >"$OUT/bags/${group}_$seed.log" 2>&1; then
+      rm -f "$bag"  # a partial bag must not be taken for a finished one next time
+      echo "accuracy_bench: simulating $group seed $seed failed ($OUT/bags/${group}_$seed.log):" >&2
+      tail -5 "$OUT/bags/${group}_$seed.log" >&2
+      exit 1
+    fi
+    bags+=("$bag")
   done
   log="$OUT/$group.log"
   args=(compare "${bags[@]}" -e "$ESTIMATORS" --no-plots -o "$OUT/$group")
