@@ -30,9 +30,12 @@ struct WindowOptions {
   /// temperature: no ramp to follow). Mean 2D unchanged.
   double accel_bias_walk = 2e-3;
   /// [rad/s^2/sqrt(Hz)] gyro bias walk of the window (<= 0: the front end's). The window sees the
-  /// bias through its lever-armed Doppler rows, so it keeps the looser walk the front end dropped:
-  /// with the front end's 5e-6 its slope runs got worse (0.43 -> 0.62 m on seed 1).
-  double gyro_bias_walk = 2e-5;
+  /// bias through its lever-armed Doppler rows (weakly), so it keeps a looser walk than the front
+  /// end's 5e-6. 2e-5 until session 18; with the tighter gyro noise since, 1e-5 lowered the mean 2D
+  /// of the six simulated groups from 0.159 to 0.153 m (MRIO's slopes by 0.016-0.021 m, the rest
+  /// within 0.004 m), the gyro bias error on four of them (Pixhawk loops 0.0034 -> 0.0031 deg/s) and
+  /// the accelerometer bias error on four (one unchanged); 5e-6 was better on MRIO's slopes only.
+  double gyro_bias_walk = 1e-5;
   /// Where the four directions nothing observes (global position and yaw) are held.
   /// first_slot: the run's first slot is anchored (the front end's init_yaw_sigma, 1 mm) and the
   /// marginalisation carries the anchor forward, with its correlations: a standstill that corrects
