@@ -23,6 +23,7 @@ Eigen::Vector3d interpolate(const std::vector<double>& t, const std::vector<Eige
   const double s = (x - t[j - 1]) / (t[j] - t[j - 1]);
   return (1.0 - s) * v[j - 1] + s * v[j];
 }
+
 Eigen::Matrix3d rotationXyzw(const YAML::Node& q) {
   return Eigen::Quaterniond(q[3].as<double>(), q[0].as<double>(), q[1].as<double>(), q[2].as<double>())
       .normalized()
