@@ -60,7 +60,10 @@ void registerDemoCommand(CLI::App& app) {
       for (const std::string& png : plotComparison(rows, args->out, &notes)) fmt::print("plot: {}\n", png);
       for (const std::string& n : notes) fmt::print("{}\n", n);
     }
-    fmt::print("runs in {}/{}/<estimator>/; demo took {:.1f} s\n", args->out, args->scenario,
+    const std::string csv = (std::filesystem::path(args->out) / "compare.csv").string();
+    writeCompareCsv(rows, csv);  // throws naming the file; the runs and tables are out already
+    fmt::print("runs in {}/{}/<estimator>/, every figure in {}; demo took {:.1f} s\n", args->out,
+               args->scenario, csv,
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     for (const CompareRow& row : rows)
       if (!row.run.ok) throw std::runtime_error(row.estimator + " failed: " + row.run.error);
