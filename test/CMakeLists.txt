@@ -32,6 +32,11 @@ add_test(NAME CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop
 set_tests_properties(CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop PROPERTIES
   SKIP_RETURN_CODE 77 TIMEOUT 600)
 
+# `mrio demo` (the README's main command) without plots: every estimator in its table and compare.csv.
+add_test(NAME Demo.EveryEstimatorRunsAndIsTabulated
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/end_to_end/test_demo.sh $<TARGET_FILE:mrio>)
+set_tests_properties(Demo.EveryEstimatorRunsAndIsTabulated PROPERTIES TIMEOUT 900)
+
 # tools/scripts/accuracy_bench.sh (the README's tables) on two seeds of one group, and its argument errors.
 add_test(NAME AccuracyBench.TwoSeedsOfOneGroupPrintTheirSummary
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/end_to_end/test_accuracy_bench.sh $<TARGET_FILE:mrio>)
