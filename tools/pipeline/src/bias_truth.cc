@@ -30,22 +30,30 @@ Eigen::Matrix3d rotationXyzw(const YAML::Node& q) {
       .toRotationMatrix();
 }
 
+// The bias_history arrays (time under `time_key`, accel, gyro) into `out`; "" or what is wrong.
+std::string readHistory(const YAML::Node& h, const char* time_key, TrueBiasHistory* out) {
+  const YAML::Node t = h[time_key], a = h["accel"], g = h["gyro"];
+  if (!t.IsSequence() || a.size() != t.size() || g.size() != t.size() || t.size() < 2)
+    return "bias_history arrays missing or of different lengths";
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    out->t_s.push_back(t[i].as<double>());
+    out->accel_i.push_back(vec3(a[i]));
+    out->gyro_i.push_back(vec3(g[i]));
+    if (i > 0 && !(out->t_s[i] > out->t_s[i - 1]))
+      return std::string("bias_history.") + time_key + " not increasing";
+  }
+  return "";
+}
+
 // tools/scripts/independent_sim.py's X.truth.json: bias_history {t_rel, accel, gyro} in imu_link
 // from t0 [s], the IMU's pose in extrinsics.imu_link.
 template <typename Fail>
 std::optional<TrueBiasHistory> readSecondSimulator(const YAML::Node& root, const Fail& fail) {
-  const YAML::Node h = root["bias_history"], t = h["t_rel"], a = h["accel"], g = h["gyro"];
   if (!root["t0"]) return fail("bias_history without t0");
-  if (!t.IsSequence() || a.size() != t.size() || g.size() != t.size() || t.size() < 2)
-    return fail("bias_history arrays missing or of different lengths");
   TrueBiasHistory out;
   out.t0 = fromSeconds(root["t0"].as<double>());
-  for (std::size_t i = 0; i < t.size(); ++i) {
-    out.t_s.push_back(t[i].as<double>());
-    out.accel_i.push_back(vec3(a[i]));
-    out.gyro_i.push_back(vec3(g[i]));
-    if (i > 0 && !(out.t_s[i] > out.t_s[i - 1])) return fail("bias_history.t_rel not increasing");
-  }
+  if (const std::string why = readHistory(root["bias_history"], "t_rel", &out); !why.empty())
+    return fail(why);
   const YAML::Node ext = root["extrinsics"];
   const YAML::Node imu = ext && ext.IsMap() ? ext["imu_link"] : YAML::Node();
   const YAML::Node q = imu && imu.IsMap() ? imu["rotation_xyzw"] : YAML::Node();
@@ -73,15 +81,7 @@ std::optional<TrueBiasHistory> readSimSidecar(const std::string& json_path, std:
     if (h["frame"].as<std::string>() != "imu") return fail("bias_history.frame is not imu");
     TrueBiasHistory out;
     out.t0 = root["t0_ns"].as<std::int64_t>();
-    const YAML::Node t = h["t_s"], a = h["accel"], g = h["gyro"];
-    if (!t.IsSequence() || a.size() != t.size() || g.size() != t.size() || t.size() < 2)
-      return fail("bias_history arrays missing or of different lengths");
-    for (std::size_t i = 0; i < t.size(); ++i) {
-      out.t_s.push_back(t[i].as<double>());
-      out.accel_i.push_back(vec3(a[i]));
-      out.gyro_i.push_back(vec3(g[i]));
-      if (i > 0 && !(out.t_s[i] > out.t_s[i - 1])) return fail("bias_history.t_s not increasing");
-    }
+    if (const std::string why = readHistory(h, "t_s", &out); !why.empty()) return fail(why);
     const YAML::Node q = root["rig"]["imu"]["T_bi"]["rotation_xyzw"];
     if (q && q.IsSequence() && q.size() == 4) out.R_bi = rotationXyzw(q);
     return out;
