@@ -276,12 +276,26 @@ void LiveNode::feed(int stream, const std::string& topic, BagMessage message) {
 void LiveNode::process(bool drain) {
   BagMessage m;
   while (drain ? merger_->drain(&m) : merger_->pop(&m)) addToEstimator(*estimator_, m);
-  for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
+  publishAll(estimator_->takeOutputs());
+}
+
+void LiveNode::publishAll(const std::vector<EstimatorOutput>& outputs) {
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    // Outputs that share a time (ekf-rio updates scan by scan): the last is the state after all.
+    const EstimatorOutput& o = outputs[i];
+    if (i + 1 < outputs.size() && outputs[i + 1].state.t == o.state.t &&
+        outputs[i + 1].smoothed == o.smoothed)
+      continue;
+    publish(o);
+  }
 }
 
 void LiveNode::publish(const EstimatorOutput& out) {
   const NavState& s = out.state;
-  (out.smoothed ? smoothed_ : realtime_).push_back({s.t, Pose3{s.q_wb, s.p_wb}});
+  Trajectory& trajectory = out.smoothed ? smoothed_ : realtime_;
+  // One pose per time in the TUM files: a later output of the same time replaces the earlier.
+  if (!trajectory.empty() && trajectory.back().t == s.t) trajectory.pop_back();
+  trajectory.push_back({s.t, Pose3{s.q_wb, s.p_wb}});
   nav_msgs::Odometry odom;
   odom.header.stamp = detail::toRosTime(s.t, "output state");
   odom.header.frame_id = options_.odom_frame;
@@ -298,6 +312,9 @@ void LiveNode::publish(const EstimatorOutput& out) {
   odom.twist.twist.angular.z = s.omega_b.z();
   (out.smoothed ? smoothed_pub_ : odom_pub_).publish(odom);
   if (out.smoothed || !options_.publish_tf) return;
+  // tf2 drops a transform whose stamp it already holds, with a TF_REPEATED_DATA warning each time.
+  if (last_tf_stamp_ && s.t <= *last_tf_stamp_) return;
+  last_tf_stamp_ = s.t;
   geometry_msgs::TransformStamped tf;
   tf.header = odom.header;
   tf.child_frame_id = odom.child_frame_id;
@@ -368,7 +385,7 @@ int LiveNode::run(const volatile std::sig_atomic_t& stop_requested) {
     try {  // flushed on error too: nothing computed is lost
       process(true);
       estimator_->finish();
-      for (const EstimatorOutput& out : estimator_->takeOutputs()) publish(out);
+      publishAll(estimator_->takeOutputs());
     } catch (const std::exception& e) {
       if (error.empty()) error = e.what();
       ROS_FATAL("mrio: %s", e.what());

@@ -57,6 +57,7 @@ class LiveNode {
   void onTfStatic(const tf2_msgs::TFMessage::ConstPtr& msg);
   void feed(int stream, const std::string& topic, BagMessage message);
   void process(bool drain);
+  void publishAll(const std::vector<EstimatorOutput>& outputs);
   void publish(const EstimatorOutput& out);
   void writeOutputs(const std::string& error);
 
@@ -79,6 +80,7 @@ class LiveNode {
   std::map<std::string, int> probe_counts_;
   std::set<std::string> clouds_with_fields_;  ///< topics that sent a cloud saying its layout
   std::optional<Timestamp> first_imu_, last_imu_;
+  std::optional<Timestamp> last_tf_stamp_;
 
   // Running phase.
   bool resolved_ = false;

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -116,6 +118,23 @@ TEST(EkfRioSimulated, TracksAShortSixRadarTunnelLoop) {
     ASSERT_TRUE(row.errors.has_value()) << row.estimator << ": " << row.eval_error;
     std::cout << row.estimator << ": 2D RMSE " << row.errors->rmse_2d << " m, yaw RMSE "
               << row.errors->rmse_yaw_deg << " deg, RTE " << row.errors->rte_pct << " %\n";
+    // ekf-rio outputs once per scan, and scans of several radars are often taken at one IMU time:
+    // the files still hold one row per time (TUM tools such as evo expect increasing stamps), the
+    // same rows in all three.
+    const Trajectory traj = readTum(row.run.trajectory_path);
+    ASSERT_GT(traj.size(), 100u) << row.estimator;
+    for (std::size_t i = 1; i < traj.size(); ++i)
+      ASSERT_GT(traj[i].t, traj[i - 1].t)
+          << row.estimator << ": row " << i + 1 << " of " << row.run.trajectory_path;
+    const std::filesystem::path dir = std::filesystem::path(row.run.trajectory_path).parent_path();
+    for (const char* csv : {"velocity.csv", "bias.csv"}) {
+      std::ifstream in(dir / csv);
+      const auto lines =
+          std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n');
+      EXPECT_EQ(static_cast<std::size_t>(lines), traj.size() + 1)
+          << row.estimator << ": " << csv << " (header + rows)";
+    }
+    EXPECT_EQ(row.run.states, static_cast<std::int64_t>(traj.size())) << row.estimator;
   }
   EXPECT_NEAR(rows[0].errors->gt_path_length, 37.9, 1.0);
   EXPECT_LT(rows[0].errors->rmse_2d, 1.0);

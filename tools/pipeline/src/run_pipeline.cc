@@ -9,6 +9,10 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "mrio/core/trajectory.h"
 #include "mrio/drivers/bag_reader.h"
@@ -33,6 +37,8 @@ class RunWriter {
     open(bias_, "bias.csv", "t,bax,bay,baz,sigma_bax,sigma_bay,sigma_baz,bgx,bgy,bgz\n");
   }
   ~RunWriter() {
+    main_row_.release();
+    realtime_row_.release();
     for (FILE* f : {traj_, vel_, bias_, gt_, realtime_})
       if (f) std::fclose(f);
   }
@@ -45,28 +51,32 @@ class RunWriter {
   bool isMain(const EstimatorOutput& o) const { return !realtime_ || o.smoothed; }
   void write(const EstimatorOutput& o) {
     const NavState& s = o.state;
-    StampedPose p{s.t, {s.q_wb, s.p_wb}};
+    const std::string tum = tumLine(StampedPose{s.t, {s.q_wb, s.p_wb}}) + "\n";
     if (!isMain(o)) {
-      std::fprintf(realtime_, "%s\n", tumLine(p).c_str());
+      realtime_row_.put(s.t, {{realtime_, tum}});
       return;
     }
-    std::fprintf(traj_, "%s\n", tumLine(p).c_str());
     const Eigen::Vector3d rs = s.radar_velocity_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
-    std::fprintf(vel_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d\n",
-                 formatTime(s.t).c_str(), s.v_b.x(), s.v_b.y(), s.v_b.z(), s.v_w.x(), s.v_w.y(), s.v_w.z(),
-                 s.has_radar_velocity ? 1 : 0, s.radar_velocity_b.x(), s.radar_velocity_b.y(),
-                 s.radar_velocity_b.z(), rs.x(), rs.y(), rs.z(), s.is_static ? 1 : 0);
     const Eigen::Vector3d sb = s.accel_bias_var.cwiseMax(0.0).cwiseSqrt();
-    std::fprintf(bias_, "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.8f,%.8f,%.8f\n", formatTime(s.t).c_str(),
-                 s.accel_bias.x(), s.accel_bias.y(), s.accel_bias.z(), sb.x(), sb.y(), sb.z(),
-                 s.gyro_bias.x(), s.gyro_bias.y(), s.gyro_bias.z());
-    ++rows_;
+    const std::string t = formatTime(s.t);
+    std::string vel = fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{},", t, s.v_b.x(), s.v_b.y(),
+                                  s.v_b.z(), s.v_w.x(), s.v_w.y(), s.v_w.z(), s.has_radar_velocity ? 1 : 0);
+    vel += fmt::format("{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{}\n", s.radar_velocity_b.x(),
+                       s.radar_velocity_b.y(), s.radar_velocity_b.z(), rs.x(), rs.y(), rs.z(),
+                       s.is_static ? 1 : 0);
+    std::string bias = fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f}\n", t,
+                                   s.accel_bias.x(), s.accel_bias.y(), s.accel_bias.z(), sb.x(), sb.y(),
+                                   sb.z(), s.gyro_bias.x(), s.gyro_bias.y(), s.gyro_bias.z());
+    if (main_row_.put(s.t, {{traj_, tum}, {vel_, std::move(vel)}, {bias_, std::move(bias)}})) ++rows_;
   }
   void writeGroundTruth(const StampedPose& p) {
     if (!gt_) open(gt_, "groundtruth.tum", "# t x y z qx qy qz qw (ground truth from the bag)\n");
     std::fprintf(gt_, "%s\n", tumLine(p).c_str());
   }
+  /// Writes the rows still held back (HeldRow) and flushes every file.
   void flush() {
+    if (main_row_.release()) ++rows_;
+    realtime_row_.release();
     for (FILE* f : {traj_, vel_, bias_, gt_, realtime_})
       if (f) std::fflush(f);
   }
@@ -75,6 +85,32 @@ class RunWriter {
   bool hasGroundTruth() const { return gt_ != nullptr; }
 
  private:
+  // Outputs that share a time (ekf-rio updates scan by scan, and scans of several radars can be
+  // taken at one IMU time) make one row in each file: the last, the state after all of them. TUM
+  // tools (evo, the TUM scripts) expect strictly increasing stamps, so a row is held back until a
+  // later time arrives or the run ends.
+  class HeldRow {
+   public:
+    using Lines = std::vector<std::pair<FILE*, std::string>>;
+    /// Holds `lines` for time t; true when this wrote the held row of an earlier time.
+    bool put(Timestamp t, Lines lines) {
+      const bool wrote = t_ && *t_ != t && release();
+      t_ = t;
+      lines_ = std::move(lines);
+      return wrote;
+    }
+    bool release() {
+      if (!t_) return false;
+      for (const auto& [f, line] : lines_)
+        if (f) std::fputs(line.c_str(), f);
+      t_.reset();
+      return true;
+    }
+
+   private:
+    std::optional<Timestamp> t_;
+    Lines lines_;
+  };
   void open(FILE*& f, const std::string& name, const char* header) {
     f = std::fopen(path(name).c_str(), "w");
     if (!f) throw std::runtime_error(path(name) + ": cannot open for writing");
@@ -86,6 +122,8 @@ class RunWriter {
   FILE* bias_ = nullptr;
   FILE* gt_ = nullptr;
   FILE* realtime_ = nullptr;
+  HeldRow main_row_;
+  HeldRow realtime_row_;
   std::int64_t rows_ = 0;
 };
 
