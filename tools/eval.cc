@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "mrio/core/conventions.h"
 #include "mrio/core/options_visitor.h"
 #include "mrio/core/so3.h"
 #include "mrio/core/trajectory.h"
@@ -108,7 +109,7 @@ void runAgainstGroundTruth(const EvalArgs& args, const mrio::Trajectory& est, co
   if (!args.series_csv.empty()) writeSeries(args.series_csv, mrio::errorOverDistance(matches, opt.alignment));
 
   const Eigen::Vector3d& ap = r.T_gt_est.p;
-  const double a_yaw = mrio::yawOf(r.T_gt_est.q) * 180.0 / M_PI;
+  const double a_yaw = mrio::yawOf(r.T_gt_est.q) * mrio::kDegPerRad;
   if (args.json) {
     fmt::print("{{\n  \"mode\": \"ground_truth\",\n  \"est\": {},\n  \"gt\": {},\n  \"alignment\": \"{}\",\n",
                jsonEscape(args.est), jsonEscape(args.gt), mrio::alignmentName(r.alignment));

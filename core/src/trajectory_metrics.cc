@@ -6,12 +6,12 @@
 #include <limits>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 
 namespace mrio {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // [m^2] weight of one pose's orientation against its position in the least-squares alignment:
 // negligible for any real path, decisive only when positions leave the rotation undetermined.
@@ -209,7 +209,7 @@ void relativeErrors(const std::vector<PoseMatch>& matches, const std::vector<dou
       const Pose3 rel_est = matches[i].est.inverse() * matches[j].est;
       const Pose3 err = rel_gt.inverse() * rel_est;
       seg_trans += err.p.norm() / dist;
-      seg_rot += logQuat(err.q).norm() * kRadToDeg / dist;
+      seg_rot += logQuat(err.q).norm() * kDegPerRad / dist;
       ++seg.count;
     }
     if (seg.count == 0) continue;
@@ -255,8 +255,8 @@ TrajectoryErrors computeErrors(const std::vector<PoseMatch>& matches, const Eval
   r.rmse_z = std::sqrt(sz / n);
   r.rmse_2d = std::sqrt((sx + sy) / n);
   r.ate_3d = std::sqrt((sx + sy + sz) / n);
-  r.rmse_yaw_deg = std::sqrt(syaw / n) * kRadToDeg;
-  r.rmse_rot_deg = std::sqrt(srot / n) * kRadToDeg;
+  r.rmse_yaw_deg = std::sqrt(syaw / n) * kDegPerRad;
+  r.rmse_rot_deg = std::sqrt(srot / n) * kDegPerRad;
   r.mean_2d = s2d / n;
 
   for (std::size_t i = 1; i < matches.size(); ++i) {
@@ -267,7 +267,7 @@ TrajectoryErrors computeErrors(const std::vector<PoseMatch>& matches, const Eval
   const PoseMatch& last = aligned.back();
   r.final_error_2d = (last.est.p - last.gt.p).head<2>().norm();
   r.final_error_3d = (last.est.p - last.gt.p).norm();
-  r.final_yaw_error_deg = yawErrorRad(last.est, last.gt) * kRadToDeg;
+  r.final_yaw_error_deg = yawErrorRad(last.est, last.gt) * kDegPerRad;
   const Pose3 T_origin = computeAlignment(matches, Alignment::kOrigin);
   const double end_origin = ((T_origin * matches.back().est).p - matches.back().gt.p).norm();
   r.final_drift_pct = r.gt_path_length > 0.0 ? 100.0 * end_origin / r.gt_path_length : kNaN;
@@ -297,7 +297,7 @@ std::vector<ErrorSample> errorOverDistance(const std::vector<PoseMatch>& matches
   for (std::size_t i = 0; i < aligned.size(); ++i) {
     const Eigen::Vector3d e = aligned[i].est.p - aligned[i].gt.p;
     out.push_back({aligned[i].t, d[i], e.head<2>().norm(), e.norm(),
-                   yawErrorRad(aligned[i].est, aligned[i].gt) * kRadToDeg});
+                   yawErrorRad(aligned[i].est, aligned[i].gt) * kDegPerRad});
   }
   return out;
 }
@@ -315,7 +315,7 @@ ClosedLoopError closedLoop(const Trajectory& est_in) {
   const Eigen::Vector3d d = last.p - first.p;
   r.error_2d = d.head<2>().norm();
   r.error_3d = d.norm();
-  r.yaw_error_deg = yawErrorRad(last, first) * kRadToDeg;
+  r.yaw_error_deg = yawErrorRad(last, first) * kDegPerRad;
   r.error_pct_2d = r.path_length > 0.0 ? 100.0 * r.error_2d / r.path_length : kNaN;
   r.error_pct_3d = r.path_length > 0.0 ? 100.0 * r.error_3d / r.path_length : kNaN;
   return r;

@@ -5,12 +5,12 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 
 namespace mrio {
 
 namespace {
-constexpr double kDeg = M_PI / 180.0;
 
 /// Quantile of the chi-square distribution with 3 degrees of freedom (bisection on its CDF).
 double chi2Quantile3(double p) {
@@ -213,7 +213,7 @@ void EkfRio::initialize(Timestamp t, const Eigen::Vector3d& mean_accel, const Ei
   p_w_.setZero();
   v_w_.setZero();
   b_a_ = options_.b_0_a;
-  b_g_ = options_.b_0_w_deg * kDeg + (options_.calib_gyro ? mean_gyro : Eigen::Vector3d::Zero());
+  b_g_ = options_.b_0_w_deg * kRadPerDeg + (options_.calib_gyro ? mean_gyro : Eigen::Vector3d::Zero());
   g_w_ = Eigen::Vector3d(0.0, 0.0, -options_.g_n);
   for (std::size_t i = 0; i < radars_.size(); ++i) radars_[i] = {rig_.radars[i].T_br, options_.t_d_0};
 
@@ -225,15 +225,15 @@ void EkfRio::initialize(Timestamp t, const Eigen::Vector3d& mean_accel, const Ei
   setDiag(kV, Eigen::Vector3d::Constant(options_.sigma_v));
   setDiag(kTheta, Eigen::Vector3d(options_.sigma_roll_pitch_deg, options_.sigma_roll_pitch_deg,
                                   options_.sigma_yaw_deg) *
-                      kDeg);
+                      kRadPerDeg);
   setDiag(kBa, Eigen::Vector3d::Constant(options_.sigma_b_a));
-  setDiag(kBg, Eigen::Vector3d::Constant(options_.sigma_b_w_deg * kDeg));
+  setDiag(kBg, Eigen::Vector3d::Constant(options_.sigma_b_w_deg * kRadPerDeg));
   P_(kBalt, kBalt) = options_.sigma_b_alt * options_.sigma_b_alt;
   for (int i = 0; i < static_cast<int>(radars_.size()); ++i) {
     const int r = radarIndex(i);
     if (options_.estimate_extrinsics) {
       setDiag(r, options_.sigma_l_b_r);
-      setDiag(r + 3, options_.sigma_eul_b_r_deg * kDeg);
+      setDiag(r + 3, options_.sigma_eul_b_r_deg * kRadPerDeg);
     }
     if (options_.estimate_time_offset) P_(r + 6, r + 6) = options_.sigma_t_d * options_.sigma_t_d;
   }
@@ -358,8 +358,8 @@ void EkfRio::propagateCovariance(const Eigen::Vector3d& f, const Eigen::Vector3d
   // walks of the biases and the time offset as published: psd^2 / dt per IMU sample, shared out
   // over the parts of a sample interval split at a clone.
   const double share = dt_sample > 0.0 ? dt / dt_sample : 1.0;
-  const double sa = options_.noise_psd_a, sw = options_.noise_psd_w_deg * kDeg;
-  const double sba = options_.noise_psd_b_a, sbw = options_.noise_psd_b_w_deg * kDeg;
+  const double sa = options_.noise_psd_a, sw = options_.noise_psd_w_deg * kRadPerDeg;
+  const double sba = options_.noise_psd_b_a, sbw = options_.noise_psd_b_w_deg * kRadPerDeg;
   P.block<3, 3>(kV, kV).diagonal().array() += sa * sa * dt;
   P.block<3, 3>(kTheta, kTheta).diagonal().array() += sw * sw * dt;
   P.block<3, 3>(kBa, kBa).diagonal().array() += sba * sba / dt_sample * share;
@@ -676,9 +676,10 @@ void EkfRio::finish() {
       note.precision(3);
       note << std::fixed << "extrinsic of radar " << rig_.radars[i].name
            << " after online calibration: translation change [" << (est.p - prior.p).transpose()
-           << "] m, rotation change roll/pitch/yaw about the body axes [" << rollOf(dR) / kDeg << ", "
-           << pitchOf(dR) / kDeg << ", " << yawOf(dR) / kDeg << "] deg (filter sigma of the rotation state ["
-           << (P_.block<3, 3>(r + 3, r + 3).diagonal().cwiseSqrt() / kDeg).transpose() << "] deg)";
+           << "] m, rotation change roll/pitch/yaw about the body axes [" << rollOf(dR) / kRadPerDeg << ", "
+           << pitchOf(dR) / kRadPerDeg << ", " << yawOf(dR) / kRadPerDeg
+           << "] deg (filter sigma of the rotation state ["
+           << (P_.block<3, 3>(r + 3, r + 3).diagonal().cwiseSqrt() / kRadPerDeg).transpose() << "] deg)";
       notes_.push_back(note.str());
     }
   }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 #include "mrio/estimators/common/barometer.h"
 
@@ -164,8 +165,8 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
   gated_.t = scan.t;
   gated_.radar_id = 0;
   gated_.points.clear();
-  const double az_max = options_.azimuth_thresh_deg * M_PI / 180.0;
-  const double el_max = options_.elevation_thresh_deg * M_PI / 180.0;
+  const double az_max = options_.azimuth_thresh_deg * kRadPerDeg;
+  const double el_max = options_.elevation_thresh_deg * kRadPerDeg;
   // Without an intensity field there is nothing to gate on (the decoder fills in 0, which would
   // fail min_db for every point and leave the filter on the IMU alone).
   const bool gate_intensity = scan.has_intensity;

@@ -6,6 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 
 namespace mrio {
@@ -273,7 +274,6 @@ void MrioEkf::finish() {
 std::string MrioEkf::headingBudgetNote() const {
   // Between standstills nothing observes the yaw-rate bias (the radars' lever arms are too short),
   // so its uncertainty sets the heading drift. Users can act on it: stop longer or more often.
-  constexpr double kDeg = 180.0 / M_PI;
   const double seconds = imu_steps_ > 0 ? gyro_calibration_.samples * imu_dt_sum_ / imu_steps_ : 0.0;
   const Eigen::Vector3d up_b = stage1_.q_wb().conjugate() * Eigen::Vector3d::UnitZ();
   const Eigen::Matrix3d P_bg = stage1_.covariance().block<3, 3>(BiasAwareEkf::kBg, BiasAwareEkf::kBg);
@@ -284,7 +284,7 @@ std::string MrioEkf::headingBudgetNote() const {
                   "heading: no standstill gyro calibration in this run; the yaw-rate bias is known only to "
                   "%.4f deg/s (filter, 1 sigma), ~%.2f deg of heading per minute of driving. Start with "
                   "the robot standing still for a few seconds.",
-                  filter_sigma * kDeg, filter_sigma * kDeg * 60.0);
+                  filter_sigma * kDegPerRad, filter_sigma * kDegPerRad * 60.0);
   } else {
     const double data_sigma = 1.0 / std::sqrt(gyro_calibration_.information);
     std::snprintf(
@@ -294,7 +294,7 @@ std::string MrioEkf::headingBudgetNote() const {
         "driving. Heading error shrinks as 1/sqrt(standstill time): stop longer or more often "
         "for less.",
         seconds, gyro_calibration_.stops.count, gyro_calibration_.stops.count == 1 ? "" : "s",
-        data_sigma * kDeg, filter_sigma * kDeg, data_sigma * kDeg * 60.0);
+        data_sigma * kDegPerRad, filter_sigma * kDegPerRad, data_sigma * kDegPerRad * 60.0);
   }
   return buf;
 }
@@ -590,7 +590,7 @@ std::string MrioEkf::checkAhrsAgainstGravity(Timestamp t) {
   if (!last_imu_ || !last_imu_->has_orientation) return "";
   const Eigen::Vector3d up_gravity_b = standstill_.meanAccel().normalized();
   const Eigen::Vector3d up_ahrs_b = last_imu_->q_wb.conjugate() * Eigen::Vector3d::UnitZ();
-  const double error_deg = std::acos(std::clamp(up_gravity_b.dot(up_ahrs_b), -1.0, 1.0)) * 180.0 / M_PI;
+  const double error_deg = std::acos(std::clamp(up_gravity_b.dot(up_ahrs_b), -1.0, 1.0)) * kDegPerRad;
   if (!(error_deg > options_.ahrs_max_tilt_error_deg)) return "";
   ahrs_trusted_ = false;
   last_imu_->has_orientation = false;

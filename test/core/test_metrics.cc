@@ -3,14 +3,13 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 #include "mrio/core/trajectory.h"
 #include "mrio/core/trajectory_metrics.h"
 
 namespace mrio {
 namespace {
-
-constexpr double kDeg = M_PI / 180.0;
 
 Pose3 pose(double x, double y, double z, double yaw, double roll = 0.0, double pitch = 0.0) {
   Pose3 p;
@@ -39,17 +38,18 @@ Trajectory transformed(const Trajectory& traj, const Pose3& T) {
 }
 
 TEST(Metrics, InterpolationLinearPositionSlerpRotation) {
-  Trajectory gt = {{0, pose(0.0, 0.0, 0.0, 0.0)}, {fromSeconds(1.0), pose(2.0, 4.0, 6.0, 90.0 * kDeg)}};
+  Trajectory gt = {{0, pose(0.0, 0.0, 0.0, 0.0)}, {fromSeconds(1.0), pose(2.0, 4.0, 6.0, 90.0 * kRadPerDeg)}};
   const std::optional<Pose3> p = poseAt(gt, fromSeconds(0.25), 1.0);
   ASSERT_TRUE(p);
   EXPECT_LT((p->p - Eigen::Vector3d(0.5, 1.0, 1.5)).norm(), 1e-12);
-  EXPECT_NEAR(yawOf(p->q), 22.5 * kDeg, 1e-12);
+  EXPECT_NEAR(yawOf(p->q), 22.5 * kRadPerDeg, 1e-12);
   // The short arc across +-180 deg.
-  gt = {{0, pose(0.0, 0.0, 0.0, 170.0 * kDeg)}, {fromSeconds(1.0), pose(0.0, 0.0, 0.0, -170.0 * kDeg)}};
+  gt = {{0, pose(0.0, 0.0, 0.0, 170.0 * kRadPerDeg)},
+        {fromSeconds(1.0), pose(0.0, 0.0, 0.0, -170.0 * kRadPerDeg)}};
   EXPECT_NEAR(std::fabs(yawOf(poseAt(gt, fromSeconds(0.5), 1.0)->q)), M_PI, 1e-9);
   // Exact sample times return the samples.
-  EXPECT_NEAR(yawOf(poseAt(gt, fromSeconds(1.0), 0.0)->q), -170.0 * kDeg, 1e-12);
-  EXPECT_NEAR(yawOf(poseAt(gt, 0, 0.0)->q), 170.0 * kDeg, 1e-12);
+  EXPECT_NEAR(yawOf(poseAt(gt, fromSeconds(1.0), 0.0)->q), -170.0 * kRadPerDeg, 1e-12);
+  EXPECT_NEAR(yawOf(poseAt(gt, 0, 0.0)->q), 170.0 * kRadPerDeg, 1e-12);
 }
 
 TEST(Metrics, InterpolationRejectsOutsideSpanAndInsideGaps) {
@@ -150,14 +150,14 @@ TEST(Metrics, ConstantOffsetRemovedByAlignment) {
 
 TEST(Metrics, Se2AndSe3RecoverYawRotation) {
   const Trajectory gt = curvyPath();
-  const Pose3 T_est_gt = pose(5.0, -3.0, 0.7, 30.0 * kDeg);  // estimate world seen from ground truth
+  const Pose3 T_est_gt = pose(5.0, -3.0, 0.7, 30.0 * kRadPerDeg);  // estimate world seen from ground truth
   const Trajectory est = transformed(gt, T_est_gt);
   for (const Alignment a : {Alignment::kSe2, Alignment::kSe3}) {
     EvalOptions opt;
     opt.alignment = a;
     const TrajectoryErrors r = evaluate(est, gt, opt);
     SCOPED_TRACE(alignmentName(a));
-    EXPECT_NEAR(yawOf(r.T_gt_est.q), -30.0 * kDeg, 1e-9);
+    EXPECT_NEAR(yawOf(r.T_gt_est.q), -30.0 * kRadPerDeg, 1e-9);
     const Pose3 expect = T_est_gt.inverse();
     EXPECT_LT((r.T_gt_est.p - expect.p).norm(), 1e-8);
     EXPECT_LT(r.T_gt_est.q.angularDistance(expect.q), 1e-9);
@@ -188,7 +188,7 @@ TEST(Metrics, DegeneratePathsStillAlign) {
   // Straight line: positions leave the roll about the line free; orientations settle it.
   Trajectory line;
   for (int i = 0; i < 200; ++i) line.push_back({fromSeconds(0.1 * i), pose(0.2 * i, 0.0, 0.0, 0.0)});
-  const Pose3 T = pose(1.0, 2.0, 0.0, 40.0 * kDeg, 0.1, 0.0);
+  const Pose3 T = pose(1.0, 2.0, 0.0, 40.0 * kRadPerDeg, 0.1, 0.0);
   EvalOptions opt;
   opt.alignment = Alignment::kSe3;
   TrajectoryErrors r = evaluate(transformed(line, T), line, opt);
@@ -199,7 +199,7 @@ TEST(Metrics, DegeneratePathsStillAlign) {
   for (int i = 0; i < 50; ++i) still.push_back({fromSeconds(0.1 * i), pose(1.0, 1.0, 0.0, 0.0)});
   for (const Alignment a : {Alignment::kSe2, Alignment::kSe3}) {
     opt.alignment = a;
-    r = evaluate(transformed(still, pose(0.0, 0.0, 0.0, 40.0 * kDeg)), still, opt);
+    r = evaluate(transformed(still, pose(0.0, 0.0, 0.0, 40.0 * kRadPerDeg)), still, opt);
     SCOPED_TRACE(alignmentName(a));
     EXPECT_NEAR(r.ate_3d, 0.0, 1e-9);
     EXPECT_NEAR(r.rmse_yaw_deg, 0.0, 1e-6);
@@ -215,12 +215,12 @@ TEST(Metrics, HandComputedRmse) {
                          {fromSeconds(1.0), pose(1.0, 0.0, 0.0, 0.0)},
                          {fromSeconds(2.0), pose(2.0, 0.0, 0.0, 0.0)},
                          {fromSeconds(3.0), pose(3.0, 0.0, 0.0, 0.0)},
-                         {fromSeconds(4.0), pose(4.0, 0.0, 0.0, 179.0 * kDeg)}};
+                         {fromSeconds(4.0), pose(4.0, 0.0, 0.0, 179.0 * kRadPerDeg)}};
   const Trajectory est = {{0, pose(0.0, 0.0, 0.0, 0.0)},
                           {fromSeconds(1.0), pose(1.3, 0.0, 0.0, 0.0)},
-                          {fromSeconds(2.0), pose(2.0, 0.4, 0.0, 10.0 * kDeg)},
-                          {fromSeconds(3.0), pose(2.7, -0.4, 0.0, -10.0 * kDeg)},
-                          {fromSeconds(4.0), pose(4.0, 0.0, 0.0, -179.0 * kDeg)}};
+                          {fromSeconds(2.0), pose(2.0, 0.4, 0.0, 10.0 * kRadPerDeg)},
+                          {fromSeconds(3.0), pose(2.7, -0.4, 0.0, -10.0 * kRadPerDeg)},
+                          {fromSeconds(4.0), pose(4.0, 0.0, 0.0, -179.0 * kRadPerDeg)}};
   EvalOptions opt;
   opt.alignment = Alignment::kNone;
   const TrajectoryErrors r = evaluate(est, gt, opt);
@@ -269,7 +269,7 @@ TEST(Metrics, RelativeErrorSeesHeadingDriftAsGrowingTranslation) {
   // Estimate turns 1 deg per 10 m more than the truth on a straight 100 m line.
   Trajectory gt, est;
   Pose3 e;
-  const double rate = 0.1 * kDeg;  // per metre
+  const double rate = 0.1 * kRadPerDeg;  // per metre
   for (int i = 0; i <= 1000; ++i) {
     gt.push_back({fromSeconds(0.1 * i), pose(0.1 * i, 0.0, 0.0, 0.0)});
     est.push_back({fromSeconds(0.1 * i), e});
@@ -318,10 +318,10 @@ TEST(Metrics, ClosedLoopSquareEndingNearStart) {
     }
   };
   drive({0, 0}, {10, 0}, 0.0);
-  drive({10, 0}, {10, 10}, 90.0 * kDeg);
-  drive({10, 10}, {0, 10}, 180.0 * kDeg);
-  drive({0, 10}, {0, 0.3}, -90.0 * kDeg);
-  est.push_back({t, pose(0.0, 0.3, 0.0, 2.0 * kDeg)});
+  drive({10, 0}, {10, 10}, 90.0 * kRadPerDeg);
+  drive({10, 10}, {0, 10}, 180.0 * kRadPerDeg);
+  drive({0, 10}, {0, 0.3}, -90.0 * kRadPerDeg);
+  est.push_back({t, pose(0.0, 0.3, 0.0, 2.0 * kRadPerDeg)});
   const ClosedLoopError r = closedLoop(est);
   EXPECT_NEAR(r.error_2d, 0.3, 1e-9);
   EXPECT_NEAR(r.error_3d, 0.3, 1e-9);

@@ -14,7 +14,6 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
-constexpr double kDeg = M_PI / 180.0;
 
 // Rotation vectors over all scales: tiny (series branches), small, large, close to pi.
 std::vector<Vec3> testVectors() {
@@ -98,11 +97,11 @@ TEST(So3, AttitudeFromGravity) {
   std::uniform_real_distribution<double> yaw(-M_PI, M_PI);
   for (double roll = -80.0; roll <= 80.0; roll += 20.0) {
     for (double pitch = -80.0; pitch <= 80.0; pitch += 20.0) {
-      const Mat3 R = rotationFromRpy(roll * kDeg, pitch * kDeg, yaw(rng));
+      const Mat3 R = rotationFromRpy(roll * kRadPerDeg, pitch * kRadPerDeg, yaw(rng));
       const Vec3 f = 1.01 * (R.transpose() * -gravityWorld());
       const Mat3 R_est = attitudeFromGravity(f).toRotationMatrix();
-      EXPECT_NEAR(rollOf(R_est), roll * kDeg, 1e-12) << roll << " " << pitch;
-      EXPECT_NEAR(pitchOf(R_est), pitch * kDeg, 1e-12) << roll << " " << pitch;
+      EXPECT_NEAR(rollOf(R_est), roll * kRadPerDeg, 1e-12) << roll << " " << pitch;
+      EXPECT_NEAR(pitchOf(R_est), pitch * kRadPerDeg, 1e-12) << roll << " " << pitch;
       EXPECT_NEAR(yawOf(R_est), 0.0, 1e-12) << roll << " " << pitch;
       EXPECT_LT((R_est * f.normalized() - Vec3::UnitZ()).norm(), 1e-12) << roll << " " << pitch;
     }

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 #include "mrio/estimators/common/doppler_bins.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
@@ -27,7 +28,6 @@ namespace mrio {
 
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
 using Status = EgoVelocityResult::Status;
 
 RadarExtrinsic radar(const std::string& name, double roll, double pitch, double yaw,
@@ -45,10 +45,10 @@ RadarExtrinsic radar(const std::string& name, double roll, double pitch, double 
 Rig fourRadarRig() {
   Rig rig;
   rig.radars.push_back(radar("front", 0.0, 0.0, 0.0, {0.30, 0.00, 0.15}));
-  rig.radars.push_back(radar("left", 0.0, 0.0, 90.0 * kDeg, {0.20, 0.22, 0.12}));
-  rig.radars.push_back(radar("rear", 0.0, 0.0, 180.0 * kDeg, {0.10, 0.00, 0.25}));
+  rig.radars.push_back(radar("left", 0.0, 0.0, 90.0 * kRadPerDeg, {0.20, 0.22, 0.12}));
+  rig.radars.push_back(radar("rear", 0.0, 0.0, 180.0 * kRadPerDeg, {0.10, 0.00, 0.25}));
   // Positive pitch is nose down (REP-103), so -45 deg looks up.
-  rig.radars.push_back(radar("right_up", 0.0, -45.0 * kDeg, -90.0 * kDeg, {0.20, -0.20, 0.20}));
+  rig.radars.push_back(radar("right_up", 0.0, -45.0 * kRadPerDeg, -90.0 * kRadPerDeg, {0.20, -0.20, 0.20}));
   return rig;
 }
 
@@ -68,8 +68,8 @@ struct SceneOptions {
   double doppler_sigma = 0.0;  ///< [m/s] Gaussian Doppler noise
   double azimuth_sigma = 0.0;  ///< [rad] noise of the reported direction (the Doppler stays exact)
   double elevation_sigma = 0.0;
-  double max_azimuth = 60.0 * kDeg;  ///< field of view of a TI IWR6843-class radar
-  double max_elevation = 20.0 * kDeg;
+  double max_azimuth = 60.0 * kRadPerDeg;  ///< field of view of a TI IWR6843-class radar
+  double max_elevation = 20.0 * kRadPerDeg;
 };
 
 // Static scatterers in each radar's field of view, with the Doppler a static target gives:
@@ -195,7 +195,7 @@ TEST_P(EgoVelocityOutliers, MovingPeopleAreRejected) {
   int n_outliers = 0;
   for (std::size_t k = 0; k < scans.size(); ++k) {
     const RadarExtrinsic& r = rig.radars[k];
-    const Eigen::Vector3d center_r = 3.0 * direction(20.0 * kDeg * (k % 2 ? 1.0 : -1.0), 0.0);
+    const Eigen::Vector3d center_r = 3.0 * direction(20.0 * kRadPerDeg * (k % 2 ? 1.0 : -1.0), 0.0);
     // Walking along the line of sight (k even: towards the radar, k odd: away).
     const Eigen::Vector3d walk_r = (k % 2 ? 1.0 : -1.0) * speed(rng) * center_r.normalized();
     const Eigen::Vector3d v_r = radarVelocity(r, kVb, kOmega);
@@ -256,7 +256,7 @@ TEST(EgoVelocity, GhostPointsRejectedWithPerReasonCounts) {
   }
   std::mt19937 rng(4);
   SceneOptions so;
-  so.max_elevation = 10.0 * kDeg;  // body z of the clean points stays inside [-1.6, 7.6] m
+  so.max_elevation = 10.0 * kRadPerDeg;  // body z of the clean points stays inside [-1.6, 7.6] m
   std::vector<RadarScan> scans = staticScans(rig, kVb, kOmega, so, rng);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   auto ghost = [](const Eigen::Vector3d& p, double doppler, double intensity = 10.0) {
@@ -340,13 +340,13 @@ TEST(EgoVelocity, DegenerateGeometryIsReported) {
   rig.radars.push_back(radar("front", 0.0, 0.0, 0.0, {0.3, 0.0, 0.1}));
   const Eigen::Vector3d v_r = radarVelocity(rig.radars[0], kVb, kOmega);
   RadarScan line, plane;
-  const Eigen::Vector3d d = direction(15.0 * kDeg, 5.0 * kDeg);
+  const Eigen::Vector3d d = direction(15.0 * kRadPerDeg, 5.0 * kRadPerDeg);
   for (int i = 0; i < 20; ++i) {
     RadarPoint p;
     p.p_r = (1.0 + 0.4 * i) * d;
     p.doppler = -d.dot(v_r);
     line.points.push_back(p);
-    const Eigen::Vector3d dp = direction((-50.0 + 5.0 * i) * kDeg, 0.0);
+    const Eigen::Vector3d dp = direction((-50.0 + 5.0 * i) * kRadPerDeg, 0.0);
     p.p_r = (2.0 + 0.1 * i) * dp;
     p.doppler = -dp.dot(v_r);
     plane.points.push_back(p);
@@ -537,11 +537,11 @@ EivBias measureEivBias(double azimuth_sigma, double elevation_sigma, std::uint32
   r.eiv_se = std::sqrt((sum2_eiv / n - r.eiv * r.eiv) / n);
   std::ostringstream msg;
   msg.precision(3);
-  msg << std::fixed << "direction noise " << azimuth_sigma / kDeg << " deg azimuth / "
-      << elevation_sigma / kDeg << " deg elevation, forward-speed bias over " << n << " scans: least squares "
-      << 100.0 * r.ls << " % (+- " << 100.0 * r.ls_se << "), total least squares " << 100.0 * r.tls
-      << " % (+- " << 100.0 * r.tls_se << "), errors-in-variables " << 100.0 * r.eiv << " % (+- "
-      << 100.0 * r.eiv_se << ")";
+  msg << std::fixed << "direction noise " << azimuth_sigma / kRadPerDeg << " deg azimuth / "
+      << elevation_sigma / kRadPerDeg << " deg elevation, forward-speed bias over " << n
+      << " scans: least squares " << 100.0 * r.ls << " % (+- " << 100.0 * r.ls_se << "), total least squares "
+      << 100.0 * r.tls << " % (+- " << 100.0 * r.tls_se << "), errors-in-variables " << 100.0 * r.eiv
+      << " % (+- " << 100.0 * r.eiv_se << ")";
   r.text = msg.str();
   std::cout << r.text << "\n";
   return r;
@@ -555,7 +555,7 @@ EivBias measureEivBias(double azimuth_sigma, double elevation_sigma, std::uint32
 // -0.06 %. Measured (seed 8): LS +0.29 %, TLS +0.38 %. The bounds [0.15, 0.5] % bracket that prediction
 // and the "0.2-0.3 % of speed" in magnitude; the sign pins the physics of the scene.
 TEST(EgoVelocity, ErrorsInVariablesBiasMeasuredWithRadarAngleNoise) {
-  const EivBias b = measureEivBias(2.0 * kDeg, 5.0 * kDeg, 8);
+  const EivBias b = measureEivBias(2.0 * kRadPerDeg, 5.0 * kRadPerDeg, 8);
   ::testing::Test::RecordProperty("ls_bias_pct", std::to_string(100.0 * b.ls));
   ::testing::Test::RecordProperty("tls_bias_pct", std::to_string(100.0 * b.tls));
   EXPECT_GT(b.ls, 0.0015) << b.text;
@@ -568,7 +568,7 @@ TEST(EgoVelocity, ErrorsInVariablesBiasMeasuredWithRadarAngleNoise) {
 // ~sigma_az^2/2 = 0.06 %, and TLS, which corrects exactly that, removes most of it. Measured: LS
 // -0.057 %, TLS +0.014 %; asserting LS < 0 at > 5 standard errors and |TLS| < |LS| / 2.
 TEST(EgoVelocity, ErrorsInVariablesAzimuthNoiseLeastSquaresLowTotalLeastSquaresRemovesIt) {
-  const EivBias b = measureEivBias(2.0 * kDeg, 0.0, 9);
+  const EivBias b = measureEivBias(2.0 * kRadPerDeg, 0.0, 9);
   EXPECT_LT(b.ls, -5.0 * b.ls_se) << b.text;
   EXPECT_LT(std::abs(b.tls), 0.5 * std::abs(b.ls)) << b.text;
 }
@@ -578,7 +578,7 @@ TEST(EgoVelocity, ErrorsInVariablesAzimuthNoiseLeastSquaresLowTotalLeastSquaresR
 // shrinkage of unit directions); the moment-corrected solve on the sphere does. Bound: a third of the
 // LS bias (LS is ~+0.29 %, so |EIV| < ~0.1 %), and resolved against Monte Carlo noise.
 TEST(EgoVelocity, ErrorsInVariablesSolveHasSmallerBiasThanLeastSquares) {
-  const EivBias b = measureEivBias(2.0 * kDeg, 5.0 * kDeg, 8);
+  const EivBias b = measureEivBias(2.0 * kRadPerDeg, 5.0 * kRadPerDeg, 8);
   ::testing::Test::RecordProperty("eiv_bias_pct", std::to_string(100.0 * b.eiv));
   EXPECT_LT(std::abs(b.eiv), std::abs(b.ls) / 3.0) << b.text;
   EXPECT_GT(std::abs(b.ls - b.eiv), 10.0 * b.ls_se) << b.text;
@@ -598,8 +598,8 @@ TEST(EgoVelocity, QuantisedDopplerIsSolvedAsIntervals) {
   SceneOptions so;
   so.points_per_radar = 15;
   so.doppler_sigma = 0.03;
-  so.azimuth_sigma = 2.0 * kDeg;
-  so.elevation_sigma = 5.0 * kDeg;
+  so.azimuth_sigma = 2.0 * kRadPerDeg;
+  so.elevation_sigma = 5.0 * kRadPerDeg;
   EgoVelocityOptions plain = optionsFor(EgoVelocityMethod::kLeastSquares);
   plain.quantization_iterations = 0;
   std::mt19937 rng(11);

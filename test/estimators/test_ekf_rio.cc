@@ -12,6 +12,7 @@
 #include <random>
 #include <vector>
 
+#include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 #include "mrio/estimators/ekf_rio/ekf_rio.h"
 #include "mrio/estimators/factory/factory.h"
@@ -21,7 +22,6 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
-constexpr double kDeg = M_PI / 180.0;
 
 // ---- measurement Jacobians ----------------------------------------------------------------------
 
@@ -174,8 +174,8 @@ TEST(EkfRioModel, PressureIsTheNegativeHeightOfTheStandardAtmosphere) {
 // ---- front end --------------------------------------------------------------------------------
 
 RadarScan syntheticScan(const Vec3& v_r, std::mt19937& rng, int n, double noise, double outlier_share = 0.0) {
-  std::uniform_real_distribution<double> az(-50.0 * kDeg, 50.0 * kDeg), el(-40.0 * kDeg, 40.0 * kDeg),
-      range(1.0, 15.0), u(0.0, 1.0);
+  std::uniform_real_distribution<double> az(-50.0 * kRadPerDeg, 50.0 * kRadPerDeg),
+      el(-40.0 * kRadPerDeg, 40.0 * kRadPerDeg), range(1.0, 15.0), u(0.0, 1.0);
   std::normal_distribution<double> nz(0.0, noise);
   RadarScan s;
   for (int i = 0; i < n; ++i) {
@@ -452,7 +452,7 @@ TEST(EkfRio, RecoversPerturbedExtrinsicsOfEachRadar) {
   // The filter is told extrinsics 2 cm and 0.5 deg off (two of the published sigmas, 1 cm and
   // 0.25 deg).
   const Vec3 dl[2] = {Vec3(0.02, -0.015, 0.01), Vec3(-0.015, 0.02, -0.01)};
-  const Vec3 dphi[2] = {Vec3(0.5, -0.4, 0.5) * kDeg, Vec3(-0.4, 0.5, -0.5) * kDeg};
+  const Vec3 dphi[2] = {Vec3(0.5, -0.4, 0.5) * kRadPerDeg, Vec3(-0.4, 0.5, -0.5) * kRadPerDeg};
   for (int i = 0; i < 2; ++i) {
     Pose3& T = run.rig.radars[static_cast<std::size_t>(i)].T_br;
     T.p += dl[i];
@@ -466,12 +466,12 @@ TEST(EkfRio, RecoversPerturbedExtrinsicsOfEachRadar) {
     const Pose3& Tt = run.T_true[static_cast<std::size_t>(i)];
     const double rot0 = dphi[i].norm(), rot1 = angleBetween(T.q, Tt.q);
     const double tr0 = dl[i].norm(), tr1 = (T.p - Tt.p).norm();
-    std::cout
-        << "radar " << i << ": rotation error " << rot0 / kDeg << " -> " << rot1 / kDeg
-        << " deg, translation error " << tr0 << " -> " << tr1 << " m (residual rotation "
-        << (logQuat(T.q.conjugate() * Tt.q) / kDeg).transpose() << " deg, sigma "
-        << (est.covariance().diagonal().segment<3>(est.radarIndex(i) + 3).cwiseSqrt() / kDeg).transpose()
-        << " deg)\n";
+    std::cout << "radar " << i << ": rotation error " << rot0 / kRadPerDeg << " -> " << rot1 / kRadPerDeg
+              << " deg, translation error " << tr0 << " -> " << tr1 << " m (residual rotation "
+              << (logQuat(T.q.conjugate() * Tt.q) / kRadPerDeg).transpose() << " deg, sigma "
+              << (est.covariance().diagonal().segment<3>(est.radarIndex(i) + 3).cwiseSqrt() / kRadPerDeg)
+                     .transpose()
+              << " deg)\n";
     // With the published radar noise (sigma offsets of 2.5-5 cm/s per axis) two minutes of
     // handheld motion take the rotation sigma from the published 0.25 deg to ~0.19 deg: the
     // rotation error shrinks by at least a quarter (it halves, measured), the translation error

@@ -24,7 +24,6 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
-constexpr double kDeg = M_PI / 180.0;
 
 RadarExtrinsic radar(const std::string& name, double pitch, double yaw, const Vec3& p) {
   RadarExtrinsic r;
@@ -159,9 +158,9 @@ Rig fourRadarRig(const Pose3& T_bi) {
   Rig rig;
   rig.T_bi = T_bi;
   rig.radars.push_back(radar("front", 0.0, 0.0, {0.30, 0.00, 0.15}));
-  rig.radars.push_back(radar("left", 0.0, 90.0 * kDeg, {0.20, 0.22, 0.12}));
-  rig.radars.push_back(radar("rear", 0.0, 180.0 * kDeg, {-0.25, 0.00, 0.20}));
-  rig.radars.push_back(radar("right_up", -20.0 * kDeg, -90.0 * kDeg, {0.20, -0.22, 0.20}));
+  rig.radars.push_back(radar("left", 0.0, 90.0 * kRadPerDeg, {0.20, 0.22, 0.12}));
+  rig.radars.push_back(radar("rear", 0.0, 180.0 * kRadPerDeg, {-0.25, 0.00, 0.20}));
+  rig.radars.push_back(radar("right_up", -20.0 * kRadPerDeg, -90.0 * kRadPerDeg, {0.20, -0.22, 0.20}));
   return rig;
 }
 
@@ -220,8 +219,8 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         const Vec3 p_r = R_wr.transpose() * (l - p_wr);
         const double range = p_r.norm();
         if (range < 0.5 || range > 9.5) continue;
-        if (std::abs(std::atan2(p_r.y(), p_r.x())) > 60.0 * kDeg) continue;
-        if (std::abs(std::asin(p_r.z() / range)) > 20.0 * kDeg) continue;
+        if (std::abs(std::atan2(p_r.y(), p_r.x())) > 60.0 * kRadPerDeg) continue;
+        if (std::abs(std::asin(p_r.z() / range)) > 20.0 * kRadPerDeg) continue;
         RadarPoint p;
         p.p_r = p_r;
         p.doppler = -(p_r / range).dot(v_r) + so.doppler_sigma * n01(rng);
@@ -241,7 +240,7 @@ std::vector<Event> simulate(const Motion& run, const Rig& rig, const SimOptions&
         const Vec3 v_person_r = r.T_br.R().transpose() * so.person_v_b;
         for (int g = 0; g < 5; ++g) {  // spread over the field of view, as its mirror images on the walls
           RadarPoint p;
-          const double az = (-40.0 + 20.0 * g) * kDeg, el = (g % 2 ? 12.0 : -8.0) * kDeg;
+          const double az = (-40.0 + 20.0 * g) * kRadPerDeg, el = (g % 2 ? 12.0 : -8.0) * kRadPerDeg;
           p.p_r = 3.0 * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
           p.doppler = -(p.p_r.normalized()).dot(v_person_r) + so.doppler_sigma * n01(rng);
           p.intensity = 20.0;
@@ -457,7 +456,7 @@ TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {
   EXPECT_LT(seconds, 5.5) << note;
   EXPECT_NE(note.find("(1 stop)"), std::string::npos) << note;
   const double sample_sigma = so.gyro_noise * std::sqrt(200.0);
-  const double expected_deg_s = sample_sigma / std::sqrt(seconds * 200.0) / kDeg;
+  const double expected_deg_s = sample_sigma / std::sqrt(seconds * 200.0) / kRadPerDeg;
   EXPECT_NEAR(numberAfter(note, "yaw-rate bias to "), expected_deg_s, 0.3 * expected_deg_s) << note;
   // The note before it: what the position coupling moved (one standstill, before any driving: ~0).
   ASSERT_GE(r.notes.size(), 2u);
@@ -515,7 +514,7 @@ TEST(MrioEkf, AnOrientationThatContradictsGravityIsNotUsed) {
   const RunResult none = runEstimator("3d", run, so, rig, 3.0);
   so.reported_q_wi = Eigen::Quaterniond::Identity();
   const RunResult level = runEstimator("3d", run, so, rig, 3.0);
-  so.reported_q_wi = Eigen::Quaterniond(Eigen::AngleAxisd(10.0 * kDeg, Vec3::UnitX()));
+  so.reported_q_wi = Eigen::Quaterniond(Eigen::AngleAxisd(10.0 * kRadPerDeg, Vec3::UnitX()));
   const RunResult tilted = runEstimator("3d", run, so, rig, 3.0);
   MrioEkfOptions trusting;
   trusting.ahrs_max_tilt_error_deg = 90.0;

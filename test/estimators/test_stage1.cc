@@ -204,7 +204,7 @@ TEST(Stage1, ZeroVelocityAndZeroRateRecoverGyroBiasAtStandstill) {
     std::normal_distribution<double> n01(0.0, 1.0);
     const double dt = 0.005, sg = 2e-4 / std::sqrt(dt), sa = 0.01 / std::sqrt(dt);
     // Tilted 5 deg in roll and pitch, standing still.
-    const Eigen::Matrix3d R_wb = rotationFromRpy(5.0 * M_PI / 180.0, -5.0 * M_PI / 180.0, 0.3);
+    const Eigen::Matrix3d R_wb = rotationFromRpy(5.0 * kRadPerDeg, -5.0 * kRadPerDeg, 0.3);
     const Vec3 f = R_wb.transpose() * (-gravityWorld());
     ekf.initialize(attitudeFromGravity(f + accel_bias), Vec3::Zero(), Vec3::Zero(), 0.01);
     Vec3 gyro_sum = Vec3::Zero();
@@ -378,7 +378,7 @@ TEST(Stage1, ZeroVelocityUpdateDoesNotRotateAnUncorrelatedAttitude) {
 TEST(Stage1, AhrsTiltUpdateCorrectsRollPitchNotYaw) {
   BiasAwareEkf ekf{Stage1Options{}};
   const Eigen::Matrix3d R_true = rotationFromRpy(0.1, -0.05, 1.0);
-  const Eigen::Matrix3d R_init = rotationFromRpy(0.1 + 3.0 * M_PI / 180.0, -0.05 - 3.0 * M_PI / 180.0, 1.0);
+  const Eigen::Matrix3d R_init = rotationFromRpy(0.1 + 3.0 * kRadPerDeg, -0.05 - 3.0 * kRadPerDeg, 1.0);
   ekf.initialize(Eigen::Quaterniond(R_init), Vec3::Zero(), Vec3::Zero(), 0.01);
   // The AHRS reports the true tilt with a wrong (drifted) yaw.
   const Eigen::Quaterniond q_ahrs(rotationFromRpy(0.1, -0.05, 2.5));

@@ -255,7 +255,7 @@ TEST(Standstill, ASlowlyTiltedRigStaysStatic) {
   auto quiet = quietImu(0.014, 0.0014, 23);
   const auto angle = [](double t) {
     const double x = std::clamp((t - 2.0) / 4.0, 0.0, 1.0);
-    return 0.6 * M_PI / 180.0 * x * x * (3.0 - 2.0 * x);
+    return 0.6 * kRadPerDeg * x * x * (3.0 - 2.0 * x);
   };
   const auto imu = [&](double t) {
     auto [a, g] = quiet(t);

@@ -180,7 +180,7 @@ void expectStrapdownReproducesGroundTruth(const SimResult& r, double horizon = 6
     const Eigen::Matrix3d R_wb = R_wi * R_bi.transpose();
     const Eigen::Vector3d p_b = p_i - R_wb * T_bi.p;
     worst_p = std::max(worst_p, (p_b - st.p_w).norm());
-    worst_deg = std::max(worst_deg, logSO3(st.R_wb.transpose() * R_wb).norm() * 180.0 / M_PI);
+    worst_deg = std::max(worst_deg, logSO3(st.R_wb.transpose() * R_wb).norm() * kDegPerRad);
     path += (st.p_w - last).norm();
     last = st.p_w;
   }
@@ -233,7 +233,7 @@ TEST(SimImu, NoisyAhrsHasRealisticErrors) {
     sum2 += droll * droll + dpitch * dpitch;
     n += 2;
   }
-  const double rms_deg = std::sqrt(sum2 / static_cast<double>(n)) * 180.0 / M_PI;
+  const double rms_deg = std::sqrt(sum2 / static_cast<double>(n)) * kDegPerRad;
   EXPECT_GT(rms_deg, 0.1);
   EXPECT_LT(rms_deg, 1.5);
 }

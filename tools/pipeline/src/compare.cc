@@ -15,6 +15,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "mrio/core/conventions.h"
+
 namespace mrio {
 
 namespace fs = std::filesystem;
@@ -225,8 +227,6 @@ double medianOf(std::vector<double> v) {
   const std::size_t h = v.size() / 2;
   return v.size() % 2 == 1 ? v[h] : 0.5 * (v[h - 1] + v[h]);
 }
-
-constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
 
 }  // namespace
 

@@ -9,8 +9,6 @@ namespace mrio::sim {
 
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
-
 void visitTriad(OptionsVisitor& v, ImuTriadModel& m) {
   v.field("noise_density", m.noise_density);
   v.field("bias_turn_on", m.bias_turn_on);
@@ -99,8 +97,8 @@ ImuSimulator::ImuSimulator(const ImuProfile& profile, const Pose3& T_bi, bool no
   g_sine_ = amplitudes(p_.gyro.thermal_sine_amplitude);
   g_phase_ = phases();
   yaw_offset_ = p_.ahrs.random_yaw_offset ? rng_.uniform(-M_PI, M_PI) : 0.0;
-  yaw_rate_ = rng_.normal(0.0, p_.ahrs.yaw_drift_deg_per_min * kDeg / 60.0);
-  tilt_gm_ = Eigen::Vector2d(rng_.normal(), rng_.normal()) * p_.ahrs.tilt_sigma_deg * kDeg;
+  yaw_rate_ = rng_.normal(0.0, p_.ahrs.yaw_drift_deg_per_min * kRadPerDeg / 60.0);
+  tilt_gm_ = Eigen::Vector2d(rng_.normal(), rng_.normal()) * p_.ahrs.tilt_sigma_deg * kRadPerDeg;
   if (noise_free_) yaw_offset_ = 0.0;
 }
 
@@ -156,10 +154,10 @@ ImuSample ImuSimulator::sample(const BodyState& st, Timestamp stamp) {
 
   // AHRS: the attitude filter's own errors, not derived from the noisy samples above.
   out.has_orientation = p_.ahrs.enabled;
-  yaw_rw_ += rng_.normal(0.0, p_.ahrs.yaw_random_walk_deg_per_sqrt_s * kDeg * std::sqrt(dt));
+  yaw_rw_ += rng_.normal(0.0, p_.ahrs.yaw_random_walk_deg_per_sqrt_s * kRadPerDeg * std::sqrt(dt));
   const double tilt_phi = std::exp(-dt / p_.ahrs.tilt_time_constant);
   const double tilt_sigma =
-      p_.ahrs.tilt_sigma_deg * kDeg * std::sqrt(std::max(0.0, 1.0 - tilt_phi * tilt_phi));
+      p_.ahrs.tilt_sigma_deg * kRadPerDeg * std::sqrt(std::max(0.0, 1.0 - tilt_phi * tilt_phi));
   tilt_gm_ = tilt_phi * tilt_gm_ + Eigen::Vector2d(rng_.normal(), rng_.normal()) * tilt_sigma;
   // A filter that trusts the accelerometer tilts towards the (low-passed) horizontal acceleration.
   const Eigen::Vector3d a_h(st.a_w.x(), st.a_w.y(), 0.0);

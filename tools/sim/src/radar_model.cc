@@ -5,10 +5,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "mrio/core/conventions.h"
+
 namespace mrio::sim {
 
 namespace {
-constexpr double kDeg = M_PI / 180.0;
 // Gap between a wall scatterer and the nominal section that still counts as line of sight.
 constexpr double kOcclusionMargin = 0.4;
 }  // namespace
@@ -81,8 +82,8 @@ const char* pointKindName(PointKind k) {
 
 RadarSimulator::RadarSimulator(const RadarModelOptions& options, const Pose3& T_br, Rng rng)
     : o_(options), T_br_(T_br), rng_(std::move(rng)) {
-  half_az_ = 0.5 * o_.fov_azimuth_deg * kDeg;
-  half_el_ = 0.5 * o_.fov_elevation_deg * kDeg;
+  half_az_ = 0.5 * o_.fov_azimuth_deg * kRadPerDeg;
+  half_el_ = 0.5 * o_.fov_elevation_deg * kRadPerDeg;
   tan_az_ = std::tan(half_az_);
   tan_el_ = std::tan(half_el_);
 }
@@ -288,8 +289,9 @@ void RadarSimulator::scan(const BodyState& st, const Tunnel& tunnel, const std::
       pt.doppler = c.doppler;
     } else {
       const double rho = std::hypot(c.p_r.x(), c.p_r.y());
-      const double az = std::atan2(c.p_r.y(), c.p_r.x()) + rng_.normal(0.0, o_.azimuth_sigma_deg * kDeg);
-      const double el = std::atan2(c.p_r.z(), rho) + rng_.normal(0.0, o_.elevation_sigma_deg * kDeg);
+      const double az =
+          std::atan2(c.p_r.y(), c.p_r.x()) + rng_.normal(0.0, o_.azimuth_sigma_deg * kRadPerDeg);
+      const double el = std::atan2(c.p_r.z(), rho) + rng_.normal(0.0, o_.elevation_sigma_deg * kRadPerDeg);
       const double r = std::max(0.05, c.range + rng_.normal(0.0, o_.range_sigma));
       pt.p_r = r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
       pt.doppler = static_cast<double>(c.dbin) * o_.doppler_resolution;

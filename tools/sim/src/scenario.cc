@@ -4,13 +4,13 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
 #include "mrio/sim/rng.h"
 
 namespace mrio::sim {
 
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
 constexpr double kTwoPi = 2.0 * M_PI;
 constexpr double kFar = 1e9;
 
@@ -100,13 +100,18 @@ std::vector<SpeedSection> mapSections(const Route& route, const std::vector<Base
 BodyWobble makeWobble(Rng& rng) {
   BodyWobble w;
   for (int i = 0; i < 3; ++i) {
-    w.roll_s.add(rng.uniform(0.15, 0.45) * kDeg, kTwoPi / rng.uniform(1.5, 8.0), rng.uniform(0.0, kTwoPi));
-    w.pitch_s.add(rng.uniform(0.10, 0.35) * kDeg, kTwoPi / rng.uniform(1.5, 8.0), rng.uniform(0.0, kTwoPi));
+    w.roll_s.add(rng.uniform(0.15, 0.45) * kRadPerDeg, kTwoPi / rng.uniform(1.5, 8.0),
+                 rng.uniform(0.0, kTwoPi));
+    w.pitch_s.add(rng.uniform(0.10, 0.35) * kRadPerDeg, kTwoPi / rng.uniform(1.5, 8.0),
+                  rng.uniform(0.0, kTwoPi));
   }
   for (int i = 0; i < 2; ++i) {
-    w.roll_t.add(rng.uniform(0.01, 0.03) * kDeg, kTwoPi * rng.uniform(4.0, 11.0), rng.uniform(0.0, kTwoPi));
-    w.pitch_t.add(rng.uniform(0.01, 0.03) * kDeg, kTwoPi * rng.uniform(4.0, 11.0), rng.uniform(0.0, kTwoPi));
-    w.yaw_t.add(rng.uniform(0.005, 0.015) * kDeg, kTwoPi * rng.uniform(4.0, 11.0), rng.uniform(0.0, kTwoPi));
+    w.roll_t.add(rng.uniform(0.01, 0.03) * kRadPerDeg, kTwoPi * rng.uniform(4.0, 11.0),
+                 rng.uniform(0.0, kTwoPi));
+    w.pitch_t.add(rng.uniform(0.01, 0.03) * kRadPerDeg, kTwoPi * rng.uniform(4.0, 11.0),
+                  rng.uniform(0.0, kTwoPi));
+    w.yaw_t.add(rng.uniform(0.005, 0.015) * kRadPerDeg, kTwoPi * rng.uniform(4.0, 11.0),
+                rng.uniform(0.0, kTwoPi));
     w.bounce_t.add(rng.uniform(0.5e-4, 1.2e-4), kTwoPi * rng.uniform(7.0, 14.0), rng.uniform(0.0, kTwoPi));
   }
   return w;
@@ -258,7 +263,7 @@ Draft longRun(Rng& rng, double scale) {
   kappa.hold(15.0);
   double u = 15.0, heading = 0.0;
   d.sections.push_back({-kFar, 15.0, 0.6, 0.6});
-  const double max_heading = 80.0 * kDeg;  // x keeps growing: the path never crosses itself
+  const double max_heading = 80.0 * kRadPerDeg;  // x keeps growing: the path never crosses itself
   while (u < target + 25.0) {
     const double straight = rng.uniform(12.0, 35.0);
     kappa.hold(straight);
@@ -267,11 +272,11 @@ Draft longRun(Rng& rng, double scale) {
     u += straight;
     const bool corner = rng.bernoulli(0.2);
     const double radius = corner ? rng.uniform(6.0, 8.0) : rng.uniform(15.0, 45.0);
-    const double angle = (corner ? rng.uniform(70.0, 90.0) : rng.uniform(15.0, 60.0)) * kDeg;
+    const double angle = (corner ? rng.uniform(70.0, 90.0) : rng.uniform(15.0, 60.0)) * kRadPerDeg;
     const double wanted = heading + rng.sign() * angle;
     const double reached = std::clamp(wanted, -max_heading, max_heading);
     const double turn = reached - heading;
-    if (std::abs(turn) < 10.0 * kDeg) continue;
+    if (std::abs(turn) < 10.0 * kRadPerDeg) continue;
     const double arc_total = std::abs(turn) * radius;
     const double ramp = std::min(3.0, 0.3 * arc_total);
     const double sign = turn > 0.0 ? 1.0 : -1.0;

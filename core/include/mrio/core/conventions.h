@@ -13,12 +13,16 @@
 // (radar frame) seen by a radar moving with v_r (radar frame): v_doppler = -d_r . v_r,
 // and v_r = R_br^T (v_b + omega_b x p_br).
 // Time is int64 nanoseconds since an arbitrary epoch (`Timestamp`).
+// Angles are radians; degrees only at the edges (options and fields named *_deg, reports).
 
 #include <Eigen/Core>
 
 namespace mrio {
 
 constexpr double kGravity = 9.80665;
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadPerDeg = kPi / 180.0;  ///< x_rad = x_deg * kRadPerDeg
+constexpr double kDegPerRad = 180.0 / kPi;  ///< x_deg = x_rad * kDegPerRad
 inline Eigen::Vector3d gravityWorld() { return {0.0, 0.0, -kGravity}; }
 
 }  // namespace mrio
