@@ -1,6 +1,8 @@
 #include "mrio/estimators/window/marginalization.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <cmath>
 #include <stdexcept>
 
 #include "mrio/estimators/window/pose_manifold.h"
@@ -20,6 +22,71 @@ Eigen::MatrixXd pseudoInverse(const Eigen::MatrixXd& H, double relative_eps) {
     if (l(i) > eps && l(i) > 0.0) inv(i) = 1.0 / l(i);
   return es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
 }
+
+/// J with J^T J = H and r0 with J^T r0 = g, and H's pseudo-inverse, over the directions H holds:
+/// eigenvalues below relative_eps times the largest are taken as zero, so the prior stays positive
+/// semi-definite and adds nothing along directions nothing observed. (Scaling H to a unit diagonal
+/// first would keep weakly held directions, but it also lifts the rounding noise of the truly
+/// unobservable ones above the floor; the first-slot gauge re-anchors instead: PositionAnchor.)
+struct SquareRoot {
+  Eigen::MatrixXd J;
+  Eigen::VectorXd r0;
+  Eigen::MatrixXd pinv;
+  int rank = 0;
+};
+using EigenSolver = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>;
+EigenSolver eigenOf(const Eigen::MatrixXd& H) { return EigenSolver(0.5 * (H + H.transpose())); }
+
+SquareRoot squareRoot(const EigenSolver& es, const Eigen::VectorXd& g, double relative_eps) {
+  const int n = static_cast<int>(es.eigenvalues().size());
+  const Eigen::VectorXd& l = es.eigenvalues();
+  SquareRoot out;
+  const double eps = relative_eps * std::max(l.maxCoeff(), 0.0);
+  std::vector<int> keep;
+  for (int i = 0; i < n; ++i)
+    if (l(i) > eps && l(i) > 0.0) keep.push_back(i);
+  out.rank = static_cast<int>(keep.size());
+  out.J.resize(out.rank, n);
+  out.r0.resize(out.rank);
+  out.pinv = Eigen::MatrixXd::Zero(n, n);
+  for (int row = 0; row < out.rank; ++row) {
+    const int i = keep[static_cast<std::size_t>(row)];
+    const double s = std::sqrt(l(i));
+    const auto v = es.eigenvectors().col(i);
+    out.J.row(row) = s * v.transpose();
+    out.r0(row) = v.dot(g) / s;
+    out.pinv.noalias() += v * v.transpose() / l(i);
+  }
+  return out;
+}
+
+/// Whether the prior (eigen-decomposed) holds the position at tangent offset `po` worse than the
+/// anchor allows.
+bool positionWorn(const EigenSolver& es, int po, double relative_eps, const PositionAnchor& a) {
+  const Eigen::VectorXd& l = es.eigenvalues();
+  const double lmax = std::max(l.maxCoeff(), 0.0), floor = relative_eps * lmax;
+  double var = 0.0;
+  for (int i = 0; i < l.size(); ++i) {
+    const double along = es.eigenvectors().col(i).segment<3>(po).squaredNorm();
+    if (along < 1e-4) continue;
+    if (!(l(i) > floor)) return true;  // the floor would take it out
+    var = std::max(var, along / l(i));
+  }
+  return a.max_sigma > 0.0 && var > a.max_sigma * a.max_sigma;
+}
+
+/// Re-anchors H, g (PositionAnchor): marginalises a free translation of the kept states out (only
+/// the pose's position moves under one) and holds the position at the linearisation point.
+void reanchorPosition(Eigen::MatrixXd* H, Eigen::VectorXd* g, int po, double sigma) {
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(H->rows(), 3);
+  G.middleRows<3>(po).setIdentity();
+  const Eigen::MatrixXd HG = *H * G;
+  const Eigen::Matrix3d M_inv =
+      Eigen::Matrix3d(G.transpose() * HG).completeOrthogonalDecomposition().pseudoInverse();
+  *g -= HG * (M_inv * (G.transpose() * *g));
+  *H -= HG * M_inv * HG.transpose();
+  H->block<3, 3>(po, po) += Eigen::Matrix3d::Identity() / (sigma * sigma);  // residual zero at x0
+}
 }  // namespace
 
 std::unique_ptr<LinearPriorFactor> MarginalizationResult::makeFactor() const {
@@ -27,7 +94,11 @@ std::unique_ptr<LinearPriorFactor> MarginalizationResult::makeFactor() const {
 }
 
 MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int num_marginalized,
-                                  const std::vector<MarginalTerm>& terms, double relative_eps) {
+                                  const std::vector<MarginalTerm>& terms, double relative_eps,
+                                  const PositionAnchor* anchor) {
+  if (anchor && (anchor->block < num_marginalized || anchor->block >= static_cast<int>(blocks.size()) ||
+                 !blocks[static_cast<std::size_t>(anchor->block)].is_pose || !(anchor->sigma > 0.0)))
+    throw std::invalid_argument("marginalize: the position anchor needs a kept pose block and sigma > 0");
   if (num_marginalized <= 0 || num_marginalized >= static_cast<int>(blocks.size()))
     throw std::invalid_argument("marginalize: need at least one block to remove and one to keep");
   std::vector<int> offset;
@@ -81,25 +152,22 @@ MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int 
                                       : pseudoInverse(H.topLeftCorner(m, m), relative_eps);
   const Eigen::MatrixXd Hrm = H.bottomLeftCorner(k, m);
   Eigen::MatrixXd Hp = H.bottomRightCorner(k, k) - Hrm * Hmm_inv * Hrm.transpose();
-  const Eigen::VectorXd gp = g.tail(k) - Hrm * Hmm_inv * g.head(m);
-
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (Hp + Hp.transpose()));
-  const Eigen::VectorXd& l = es.eigenvalues();
-  const double eps = relative_eps * std::max(l.maxCoeff(), 0.0);
-  std::vector<int> keep;
-  for (int i = 0; i < k; ++i)
-    if (l(i) > eps && l(i) > 0.0) keep.push_back(i);
+  Eigen::VectorXd gp = g.tail(k) - Hrm * Hmm_inv * g.head(m);
 
   MarginalizationResult out;
-  out.rank = static_cast<int>(keep.size());
-  out.J.resize(out.rank, k);
-  out.r0.resize(out.rank);
-  for (int row = 0; row < out.rank; ++row) {
-    const int i = keep[static_cast<std::size_t>(row)];
-    const double s = std::sqrt(l(i));
-    out.J.row(row) = s * es.eigenvectors().col(i).transpose();
-    out.r0(row) = es.eigenvectors().col(i).dot(gp) / s;
+  EigenSolver es = eigenOf(Hp);
+  if (anchor) {
+    const int po = offset[static_cast<std::size_t>(anchor->block)] - m + 3;  // pose tangent [dtheta, dp]
+    if (positionWorn(es, po, relative_eps, *anchor)) {
+      reanchorPosition(&Hp, &gp, po, anchor->sigma);
+      es = eigenOf(Hp);
+      out.reanchored = true;
+    }
   }
+  SquareRoot sr = squareRoot(es, gp, relative_eps);
+  out.rank = sr.rank;
+  out.J = std::move(sr.J);
+  out.r0 = std::move(sr.r0);
   for (std::size_t b = static_cast<std::size_t>(num_marginalized); b < blocks.size(); ++b) {
     out.is_pose.push_back(blocks[b].is_pose);
     out.x0.emplace_back(blocks[b].values, blocks[b].values + blocks[b].ambient_size);
@@ -110,9 +178,7 @@ MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int 
   // for the kept part: a generalised inverse of H, so it equals H's pseudo-inverse along every
   // direction orthogonal to the unobservable ones (the biases are), without a second
   // eigendecomposition of all of H.
-  Eigen::MatrixXd Hp_pinv = Eigen::MatrixXd::Zero(k, k);
-  for (int i : keep)
-    Hp_pinv.noalias() += es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose() / l(i);
+  const Eigen::MatrixXd& Hp_pinv = sr.pinv;
   out.marginalized_cov = Hmm_inv + out.removed_gain * Hp_pinv * out.removed_gain.transpose();
   return out;
 }

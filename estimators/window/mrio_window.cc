@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "mrio/core/time.h"
 #include "mrio/estimators/common/doppler_bins.h"
 
 namespace mrio {
@@ -219,6 +220,20 @@ std::vector<std::string> MrioWindow::notes() const {
                   t.size(), 1e3 * t[t.size() / 2], 1e3 * t[std::min(t.size() - 1, t.size() * 9 / 10)],
                   1e3 * t.back(), static_cast<long long>(window_.stats().counter("window/solves_capped")),
                   window_options_.max_iterations, window_options_.max_solve_time_s);
+    notes.emplace_back(buf);
+  }
+  if (const std::vector<Timestamp>& re = window_.reanchorTimes(); !re.empty()) {
+    std::string times;
+    for (std::size_t i = 0; i < re.size() && i < 5; ++i) times += (i ? ", " : "") + formatTime(re[i]);
+    if (re.size() > 5) times += ", ...";
+    char buf[640];
+    std::snprintf(
+        buf, sizeof buf,
+        "window: position re-anchored %zu times (at t=%s): the drive since the last anchor had left "
+        "the position relative to it less certain than reanchor_position_sigma %g m (or than the "
+        "prior's eigenvalue floor carries), so the position is held at the oldest slot instead; "
+        "heading and biases keep their information. Long drives without a standstill: stop more often",
+        re.size(), times.c_str(), window_options_.reanchor_position_sigma);
     notes.emplace_back(buf);
   }
   if (batch_solve_s_) {

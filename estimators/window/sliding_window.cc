@@ -451,7 +451,12 @@ void SlidingWindow::marginalizeOldest() {
   }
   std::vector<MarginalTerm> terms;
   for (std::size_t k = 0; k < costs.size(); ++k) terms.push_back({costs[k].get(), cost_blocks[k]});
-  MarginalizationResult result = marginalize(blocks, removed, terms, options_.marginalization_eps);
+  PositionAnchor anchor;
+  anchor.block = removed;  // the kept slot's pose (blocksOf() order)
+  anchor.max_sigma = options_.reanchor_position_sigma;
+  anchor.sigma = kAnchorSigmaPosition;
+  MarginalizationResult result = marginalize(blocks, removed, terms, options_.marginalization_eps,
+                                             options_.gauge == "first_slot" ? &anchor : nullptr);
   TrailSlot trail;
   trail.x0 = ambientOf(blocksOf(s));
   trail.next_x0 = ambientOf(blocksOf(n));
@@ -466,6 +471,10 @@ void SlidingWindow::marginalizeOldest() {
     trail.step = std::move(result.removed_step);
     prior_ = std::move(result);
     stats_.count("window/marginalized");
+    if (prior_->reanchored) {
+      stats_.count("window/reanchored");
+      reanchor_times_.push_back(n.in.t);
+    }
   }
   trail.slot = std::move(s);
   trail.slot.in.scans.clear();  // what the trail keeps is the state, not the measurements

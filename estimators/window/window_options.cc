@@ -1,5 +1,7 @@
 #include "mrio/estimators/window/window_options.h"
 
+#include <cmath>
+
 namespace mrio {
 
 void visitOptions(OptionsVisitor& v, WindowOptions& o) {
@@ -10,6 +12,7 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("accel_bias_rate_walk", o.accel_bias_rate_walk);
   v.field("accel_bias_rate_init_sigma", o.accel_bias_rate_init_sigma);
   v.choice("gauge", o.gauge, {"first_slot", "oldest_slot"});
+  v.field("reanchor_position_sigma", o.reanchor_position_sigma);
   v.field("solve_every_slots", o.solve_every_slots);
   v.field("doppler_sigma", o.doppler_sigma);
   v.choice("robust_loss", o.robust_loss, {"none", "huber", "cauchy"});
@@ -39,6 +42,8 @@ std::string WindowOptions::validate() const {
   if (!fe.empty()) return "front_end: " + fe;
   if (!(window_s > 0.0 && window_s <= 60.0)) return "window_s must be in (0, 60] s";
   if (gauge != "first_slot" && gauge != "oldest_slot") return "gauge must be first_slot or oldest_slot";
+  if (!std::isfinite(reanchor_position_sigma))
+    return "reanchor_position_sigma must be finite (<= 0: only when the prior's spread exceeds its floor)";
   if (solve_every_slots < 1) return "solve_every_slots must be >= 1";
   if (!(accel_bias_rate_walk >= 0.0)) return "accel_bias_rate_walk must be >= 0 (0: no rate state)";
   if (!(accel_bias_rate_init_sigma > 0.0)) return "accel_bias_rate_init_sigma must be > 0";

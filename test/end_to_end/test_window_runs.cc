@@ -1,12 +1,15 @@
 // mrio-window end to end on simulated six-radar loops (Pixhawk with its cold-tunnel accelerometer
 // drift, and VN-100): the smoothed trajectory against ground truth, the estimated accelerometer
 // bias against the simulator's true bias and against the front end's, both output files, and the
-// offline batch pass.
+// offline batch pass; and a long drive with standstills minutes apart, where the first slot's hold on
+// the position has to be renewed.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <iterator>
 #include <sstream>
 #include <string>
@@ -205,6 +208,43 @@ TEST(SimulatedLoop, MrioBatchSmoothsTheWholeRun) {
   EXPECT_LT(r.errors->rmse_2d, 0.10);
   EXPECT_LT(r.errors->ate_3d, 0.20);
   EXPECT_LT(r.errors->rte_pct, 0.8);
+}
+
+// A 495 m drive (front radar only, Pixhawk) with standstills 5 min apart: after minutes without one
+// the run's first slot holds the newest slots' position only to metres (heading uncertainty times
+// distance) while the prior knows the gyro bias to 1e-5 rad/s, and the eigenvalue floor took the
+// position out of the prior. The solves then had no gauge and turned the heading by 5-15 deg at once
+// (measured: 2D RMSE 49 m, RTE 17.6 %, yaw RMSE 12 deg). Re-anchoring the position (PositionAnchor)
+// keeps it held: 3.7 m, 0.78 %, 0.9 deg, the front end 2.7 m, 1.90 %, 1.4 deg. The bounds sit
+// between: a lost gauge breaks each of them several times over, while the estimate keeps a margin.
+TEST(SimulatedLongDrive, MrioWindowKeepsItsGaugeThroughMinutesWithoutAStandstill) {
+  const test::TempDir tmp("mrio_long_drive_window_" + std::to_string(::getpid()));
+  sim::SimOptions o;
+  o.scenario = "long";
+  o.seed = 2;
+  o.duration_scale = 1.5;
+  o.imu = sim::loadNamedImuProfile("pixhawk");
+  o.rig = sim::selectRadars(sim::loadSimRig(sim::findConfigFile("rig_six_radar.yaml")), "front");
+  const std::string bag = (tmp.path() / "long.bag").string();
+  sim::writeOutputs(sim::simulate(o), bag);
+  const std::vector<CompareRow> rows = compareRuns(loopRequest(bag, tmp.path(), {"mrio-ekf", "mrio-window"}));
+  ASSERT_EQ(rows.size(), 2u);
+  for (const CompareRow& r : rows) {
+    ASSERT_TRUE(r.run.ok) << r.estimator << ": " << r.run.error;
+    ASSERT_TRUE(r.errors.has_value()) << r.estimator << ": " << r.eval_error;
+    std::cout << r.estimator << ": 2D RMSE " << r.errors->rmse_2d << " m, RTE " << r.errors->rte_pct
+              << " %, yaw RMSE " << r.errors->rmse_yaw_deg << " deg\n";
+  }
+  const TrajectoryErrors& ekf = *rows[0].errors;
+  const TrajectoryErrors& window = *rows[1].errors;
+  EXPECT_NEAR(window.gt_path_length, 495.0, 5.0);
+  EXPECT_LT(window.rte_pct, 1.2);
+  EXPECT_LT(window.rte_pct, ekf.rte_pct);
+  EXPECT_LT(window.rmse_yaw_deg, 2.0);
+  EXPECT_LT(window.rmse_2d, 2.0 * ekf.rmse_2d);
+  std::ifstream summary(std::filesystem::path(rows[1].run_dir) / "summary.json");
+  const std::string text((std::istreambuf_iterator<char>(summary)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\"window/reanchored\""), std::string::npos) << "the position was never re-anchored";
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 #include "mrio/estimators/window/marginalization.h"
+#include "mrio/estimators/window/pose_manifold.h"
 #include "mrio/estimators/window/sliding_window.h"
 
 namespace mrio {
@@ -229,6 +230,86 @@ TEST(Marginalization, PriorIsTheSchurComplementAndTheCovarianceThePseudoInverse)
   const Eigen::Matrix2d expected = pinv.block<2, 2>(1, 1);
   EXPECT_LT((cov - expected).norm(), 1e-9 * expected.norm());
   EXPECT_GT(cov.determinant(), 0.0);
+}
+
+// The first-slot gauge's position anchor (PositionAnchor): a prior whose only hold on the kept pose's
+// position is ten decades weaker than its best-known direction (a long drive without a standstill:
+// metres against the gyro bias's 1e-5 rad/s) would lose that position under the eigenvalue floor.
+// With the anchor it holds the position at the linearisation point instead, and says exactly what it
+// said before about everything else given the position.
+TEST(Marginalization, APositionAnchorReplacesAHoldTheFloorWouldDrop) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const auto random = [&](int rows, int cols) {
+    Eigen::MatrixXd A(rows, cols);
+    for (int i = 0; i < A.size(); ++i) A.data()[i] = n(rng);
+    return A;
+  };
+  // Blocks: removed (3), kept pose (ambient 7, tangent [dtheta, dp]), kept Euclidean (2).
+  std::vector<double> x_r{0.1, -0.2, 0.3}, x_e{0.5, -0.5};
+  std::vector<double> pose(7);
+  const Eigen::Quaterniond q(expSO3(Vec3(0.1, -0.2, 0.7)));
+  pose = {q.x(), q.y(), q.z(), q.w(), 3.0, -4.0, 0.5};
+  // Tangent-space terms lifted to the ambient pose with the manifold's MinusJacobian.
+  const Eigen::Matrix<double, 6, 7> lift = PoseManifold::minusJacobian(pose.data());
+  const auto onPose = [&](const Eigen::MatrixXd& tangent_cols) {
+    return Eigen::MatrixXd(tangent_cols * lift);
+  };
+  // t1: the removed block against the pose's attitude and the Euclidean block, strongly (1e5).
+  Eigen::MatrixXd A1 = 1e5 * random(8, 3 + 6 + 2);
+  A1.middleCols(3 + 3, 3).setZero();  // ...but not the position
+  Eigen::MatrixXd A1_amb(8, 3 + 7 + 2);
+  A1_amb << A1.leftCols(3), onPose(A1.middleCols(3, 6)), A1.rightCols(2);
+  // t2: the position, weakly (1e-1) and tied to the attitude: position information 1e-2 against 1e10.
+  const Eigen::MatrixXd A2 = 1e-1 * random(3, 6);
+  const LinearCost t1(A1_amb, random(8, 1), {3, 7, 2}), t2(onPose(A2), random(3, 1), {7});
+  const std::vector<MarginalBlock> blocks{
+      {x_r.data(), 3, false}, {pose.data(), 7, true}, {x_e.data(), 2, false}};
+  const std::vector<MarginalTerm> terms{{&t1, {0, 1, 2}}, {&t2, {1}}};
+
+  const MarginalizationResult plain = marginalize(blocks, 1, terms, 1e-10);
+  EXPECT_LT(plain.rank, 8) << "without the anchor the floor drops the position";
+  EXPECT_FALSE(plain.reanchored);
+
+  PositionAnchor anchor;
+  anchor.block = 1;
+  anchor.sigma = 1e-3;
+  const MarginalizationResult held = marginalize(blocks, 1, terms, 1e-10, &anchor);
+  EXPECT_TRUE(held.reanchored);
+  EXPECT_EQ(held.rank, 8);
+  const Eigen::MatrixXd H = held.information();
+  // Position: the anchor's 1/sigma^2, and nothing tying it to the other states.
+  EXPECT_LT((H.block<3, 3>(3, 3) - 1e6 * Eigen::Matrix3d::Identity()).norm(), 1e-3);
+  EXPECT_LT(H.block(3, 0, 3, 3).norm() + H.block(3, 6, 3, 2).norm(), 1e-3);
+  // Everything else given the position: the plain Schur complement's, by hand in double precision.
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(11, 3 + 6 + 2);
+  J.topRows(8) = A1;
+  J.block(8, 3, 3, 6) = A2;
+  const Eigen::MatrixXd Hf = J.transpose() * J;
+  const Eigen::MatrixXd Hk = Hf.bottomRightCorner(8, 8) - Hf.bottomLeftCorner(8, 3) *
+                                                              Hf.topLeftCorner(3, 3).inverse() *
+                                                              Hf.topRightCorner(3, 8);
+  // Kept tangent order: [dtheta 0-2, dp 3-5, e 6-7]; condition on dp.
+  const std::vector<int> other{0, 1, 2, 6, 7};
+  Eigen::MatrixXd Hoo(5, 5), Hop(5, 3);
+  for (int a = 0; a < 5; ++a) {
+    for (int b = 0; b < 5; ++b) Hoo(a, b) = Hk(other[a], other[b]);
+    for (int c = 0; c < 3; ++c) Hop(a, c) = Hk(other[a], 3 + c);
+  }
+  const Eigen::MatrixXd given_position = Hoo - Hop * Hk.block<3, 3>(3, 3).inverse() * Hop.transpose();
+  Eigen::MatrixXd Hoo_held(5, 5);
+  for (int a = 0; a < 5; ++a)
+    for (int b = 0; b < 5; ++b) Hoo_held(a, b) = H(other[a], other[b]);
+  EXPECT_LT((Hoo_held - given_position).norm(), 1e-6 * given_position.norm());
+
+  // A position held well is left alone: the same prior as without the anchor.
+  const LinearCost t2_strong(onPose(1e4 * A2), random(3, 1), {7});
+  const std::vector<MarginalTerm> strong{{&t1, {0, 1, 2}}, {&t2_strong, {1}}};
+  const MarginalizationResult a = marginalize(blocks, 1, strong, 1e-10);
+  const MarginalizationResult b = marginalize(blocks, 1, strong, 1e-10, &anchor);
+  EXPECT_FALSE(b.reanchored);
+  EXPECT_EQ(a.rank, 8);
+  EXPECT_LT((a.information() - b.information()).norm(), 1e-12 * a.information().norm());
 }
 
 // gauge: oldest_slot holds position and yaw in each solve, so its prior must not hold them too.

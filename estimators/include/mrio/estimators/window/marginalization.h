@@ -39,14 +39,32 @@ struct MarginalizationResult {
   Eigen::MatrixXd removed_gain;  ///< removed tangent x kept tangent
   Eigen::VectorXd removed_step;  ///< removed tangent
   int rank = 0;
+  bool reanchored = false;  ///< PositionAnchor acted
   /// The prior as a cost function over the kept blocks (in their order).
   std::unique_ptr<LinearPriorFactor> makeFactor() const;
   Eigen::MatrixXd information() const { return J.transpose() * J; }
 };
 
+/// The first-slot gauge's hold on position (gauge: first_slot). After a long drive without a
+/// standstill the run's first slot holds the newest slots' position only to metres (heading
+/// uncertainty times distance), while the prior knows the gyro bias to 1e-5 rad/s: the eigenvalue
+/// floor then takes the position out of the prior, the solves lose their gauge and turn the heading
+/// by tens of degrees at once. So when the kept pose's position is held worse than `max_sigma`, or
+/// by directions the floor would take out, the prior lets go of where the kept slot is
+/// relative to the first one (a global translation of the kept states is marginalised out; all else
+/// it says stays, heading and biases with their correlations) and holds the kept pose's position at
+/// its linearisation point with `sigma` instead: re-anchoring.
+struct PositionAnchor {
+  int block = -1;          ///< the kept pose block (index into the block list); -1: none
+  double max_sigma = 4.0;  ///< [m] <= 0: only the floor test
+  double sigma = 1e-3;     ///< [m] the new anchor
+};
+
 /// Eliminates blocks [0, num_marginalized) and returns the prior on the others.
 /// `relative_eps`: eigenvalues below relative_eps * the largest are treated as zero.
+/// With `anchor`, re-anchors the kept pose's position when its hold has worn thin (PositionAnchor).
 MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int num_marginalized,
-                                  const std::vector<MarginalTerm>& terms, double relative_eps = 1e-10);
+                                  const std::vector<MarginalTerm>& terms, double relative_eps = 1e-10,
+                                  const PositionAnchor* anchor = nullptr);
 
 }  // namespace mrio

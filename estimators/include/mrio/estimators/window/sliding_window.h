@@ -86,6 +86,8 @@ class SlidingWindow {
   const std::optional<MarginalizationResult>& prior() const { return prior_; }
   /// Solve wall times [s], for the run summary.
   const std::vector<double>& solveTimes() const { return solve_times_; }
+  /// Times of the slots that became the anchor again (WindowOptions::reanchor_*), for the summary.
+  const std::vector<Timestamp>& reanchorTimes() const { return reanchor_times_; }
   const RunStats& stats() const { return stats_; }
 
   struct Slot {
@@ -172,6 +174,7 @@ class SlidingWindow {
   Eigen::Vector3d output_offset_ = Eigen::Vector3d::Zero();
   Timestamp output_offset_t_ = 0;
   std::vector<double> solve_times_;
+  std::vector<Timestamp> reanchor_times_;
   RunStats stats_;
 };
 

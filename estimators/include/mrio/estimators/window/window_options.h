@@ -42,6 +42,13 @@ struct WindowOptions {
   /// the gyro bias then also corrects the heading drifted since, as an EKF does.
   /// oldest_slot: each solve holds the oldest slot stiffly; the prior carries no position or yaw.
   std::string gauge = "first_slot";
+  /// first_slot: [m] when the prior holds the oldest slot's position relative to the first slot worse
+  /// than this, or by directions near its eigenvalue floor, it holds the oldest slot's position
+  /// instead (marginalization.h: PositionAnchor); heading, biases and their correlations stay.
+  /// Without it a 38 min simulated drive with stops 12 min apart ended 171 m off (RTE 18.7 %: the
+  /// solves turned the heading by 10-50 deg at once), the front end 93 m. On the simulated loops and
+  /// slope runs it never acts. <= 0: only the floor test.
+  double reanchor_position_sigma = 4.0;
   int solve_every_slots = 8;  ///< solve once this many new slots have arrived (~0.8 s at 10 Hz)
   // Doppler residuals
   double doppler_sigma = 0.1;          ///< [m/s] per point: Doppler noise plus angle noise times speed
