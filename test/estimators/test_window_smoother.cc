@@ -164,18 +164,27 @@ class LinearCost : public ceres::CostFunction {
   Eigen::VectorXd b_;
 };
 
+/// Matrices of standard normal entries from a seeded generator.
+class RandomMatrices {
+ public:
+  explicit RandomMatrices(std::uint32_t seed) : rng_(seed) {}
+  Eigen::MatrixXd operator()(int rows, int cols) {
+    Eigen::MatrixXd A(rows, cols);
+    for (int i = 0; i < A.size(); ++i) A.data()[i] = n_(rng_);
+    return A;
+  }
+
+ private:
+  std::mt19937 rng_;
+  std::normal_distribution<double> n_{0.0, 1.0};
+};
+
 // One removed block (3) and two kept ones (3, 2) with a nullspace, as global position has: shifting
 // coordinate 0 of the removed and of the first kept block together changes no residual. The prior is
 // the Schur complement, the removed block's gain and step are its conditional minimum, and its
 // covariance agrees with the pseudo-inverse of all of H where that is defined by the data alone.
 TEST(Marginalization, PriorIsTheSchurComplementAndTheCovarianceThePseudoInverse) {
-  std::mt19937 rng(7);
-  std::normal_distribution<double> n(0.0, 1.0);
-  const auto random = [&](int rows, int cols) {
-    Eigen::MatrixXd A(rows, cols);
-    for (int i = 0; i < A.size(); ++i) A.data()[i] = n(rng);
-    return A;
-  };
+  RandomMatrices random(7);
   Eigen::MatrixXd A1 = random(4, 6);  // removed (3) and kept 1 (3)
   A1.col(3) = -A1.col(0);
   Eigen::MatrixXd A2 = random(4, 5);  // kept 1 and kept 2 (2)
@@ -238,13 +247,7 @@ TEST(Marginalization, PriorIsTheSchurComplementAndTheCovarianceThePseudoInverse)
 // With the anchor it holds the position at the linearisation point instead, and says exactly what it
 // said before about everything else given the position.
 TEST(Marginalization, APositionAnchorReplacesAHoldTheFloorWouldDrop) {
-  std::mt19937 rng(11);
-  std::normal_distribution<double> n(0.0, 1.0);
-  const auto random = [&](int rows, int cols) {
-    Eigen::MatrixXd A(rows, cols);
-    for (int i = 0; i < A.size(); ++i) A.data()[i] = n(rng);
-    return A;
-  };
+  RandomMatrices random(11);
   // Blocks: removed (3), kept pose (ambient 7, tangent [dtheta, dp]), kept Euclidean (2).
   std::vector<double> x_r{0.1, -0.2, 0.3}, x_e{0.5, -0.5};
   std::vector<double> pose(7);
