@@ -65,9 +65,10 @@ SquareRoot squareRoot(const EigenSolver& es, const Eigen::VectorXd& g, double re
 bool positionWorn(const EigenSolver& es, int po, double relative_eps, const PositionAnchor& a) {
   const Eigen::VectorXd& l = es.eigenvalues();
   const double lmax = std::max(l.maxCoeff(), 0.0), floor = relative_eps * lmax;
+  const int axes = a.plan_only ? 2 : 3;
   double var = 0.0;
   for (int i = 0; i < l.size(); ++i) {
-    const double along = es.eigenvectors().col(i).segment<3>(po).squaredNorm();
+    const double along = es.eigenvectors().col(i).segment(po, axes).squaredNorm();
     if (along < 1e-4) continue;
     if (!(l(i) > floor)) return true;  // the floor would take it out
     var = std::max(var, along / l(i));
@@ -76,16 +77,18 @@ bool positionWorn(const EigenSolver& es, int po, double relative_eps, const Posi
 }
 
 /// Re-anchors H, g (PositionAnchor): marginalises a free translation of the kept states out (only
-/// the pose's position moves under one) and holds the position at the linearisation point.
-void reanchorPosition(Eigen::MatrixXd* H, Eigen::VectorXd* g, int po, double sigma) {
-  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(H->rows(), 3);
-  G.middleRows<3>(po).setIdentity();
+/// the pose's position moves under one) and holds the position at the linearisation point (the
+/// plan position only, with plan_only).
+void reanchorPosition(Eigen::MatrixXd* H, Eigen::VectorXd* g, int po, const PositionAnchor& a) {
+  const int axes = a.plan_only ? 2 : 3;
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(H->rows(), axes);
+  G.middleRows(po, axes).setIdentity();
   const Eigen::MatrixXd HG = *H * G;
-  const Eigen::Matrix3d M_inv =
-      Eigen::Matrix3d(G.transpose() * HG).completeOrthogonalDecomposition().pseudoInverse();
+  const Eigen::MatrixXd M_inv =
+      Eigen::MatrixXd(G.transpose() * HG).completeOrthogonalDecomposition().pseudoInverse();
   *g -= HG * (M_inv * (G.transpose() * *g));
   *H -= HG * M_inv * HG.transpose();
-  H->block<3, 3>(po, po) += Eigen::Matrix3d::Identity() / (sigma * sigma);  // residual zero at x0
+  for (int c = 0; c < axes; ++c) (*H)(po + c, po + c) += 1.0 / (a.sigma * a.sigma);  // residual zero at x0
 }
 }  // namespace
 
@@ -159,7 +162,7 @@ MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int 
   if (anchor) {
     const int po = offset[static_cast<std::size_t>(anchor->block)] - m + 3;  // pose tangent [dtheta, dp]
     if (positionWorn(es, po, relative_eps, *anchor)) {
-      reanchorPosition(&Hp, &gp, po, anchor->sigma);
+      reanchorPosition(&Hp, &gp, po, *anchor);
       es = eigenOf(Hp);
       out.reanchored = true;
     }

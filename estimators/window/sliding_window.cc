@@ -455,6 +455,7 @@ void SlidingWindow::marginalizeOldest() {
   anchor.block = removed;  // the kept slot's pose (blocksOf() order)
   anchor.max_sigma = options_.reanchor_position_sigma;
   anchor.sigma = kAnchorSigmaPosition;
+  anchor.plan_only = n.has_baro;
   MarginalizationResult result = marginalize(blocks, removed, terms, options_.marginalization_eps,
                                              options_.gauge == "first_slot" ? &anchor : nullptr);
   TrailSlot trail;

@@ -305,6 +305,21 @@ TEST(Marginalization, APositionAnchorReplacesAHoldTheFloorWouldDrop) {
     for (int b = 0; b < 5; ++b) Hoo_held(a, b) = H(other[a], other[b]);
   EXPECT_LT((Hoo_held - given_position).norm(), 1e-6 * given_position.norm());
 
+  // With a barometer the height is observed: plan_only re-anchors x and y and keeps what the prior
+  // says about z (here a strong term on z alone, 1e2: information 1e4).
+  Eigen::MatrixXd A3 = Eigen::MatrixXd::Zero(1, 6);
+  A3(0, 5) = 1e2;
+  const LinearCost t3(onPose(A3), random(1, 1), {7});
+  const std::vector<MarginalTerm> with_height{{&t1, {0, 1, 2}}, {&t2, {1}}, {&t3, {1}}};
+  PositionAnchor plan = anchor;
+  plan.plan_only = true;
+  const MarginalizationResult baro = marginalize(blocks, 1, with_height, 1e-10, &plan);
+  EXPECT_TRUE(baro.reanchored);
+  EXPECT_EQ(baro.rank, 8);
+  const Eigen::MatrixXd Hb = baro.information();
+  EXPECT_LT((Hb.block<2, 2>(3, 3) - 1e6 * Eigen::Matrix2d::Identity()).norm(), 1e-3);
+  EXPECT_NEAR(Hb(5, 5), 1e4, 1.0) << "the height's information stays";
+
   // A position held well is left alone: the same prior as without the anchor.
   const LinearCost t2_strong(onPose(1e4 * A2), random(3, 1), {7});
   const std::vector<MarginalTerm> strong{{&t1, {0, 1, 2}}, {&t2_strong, {1}}};

@@ -58,6 +58,9 @@ struct PositionAnchor {
   int block = -1;          ///< the kept pose block (index into the block list); -1: none
   double max_sigma = 4.0;  ///< [m] <= 0: only the floor test
   double sigma = 1e-3;     ///< [m] the new anchor
+  /// The plan position only: with a barometer the height is observed, not a gauge direction, and
+  /// re-anchoring it would throw the barometer's information away.
+  bool plan_only = false;
 };
 
 /// Eliminates blocks [0, num_marginalized) and returns the prior on the others.

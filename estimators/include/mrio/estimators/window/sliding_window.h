@@ -86,7 +86,7 @@ class SlidingWindow {
   const std::optional<MarginalizationResult>& prior() const { return prior_; }
   /// Solve wall times [s], for the run summary.
   const std::vector<double>& solveTimes() const { return solve_times_; }
-  /// Times of the slots that became the anchor again (WindowOptions::reanchor_*), for the summary.
+  /// Times of the slots whose position became the anchor (WindowOptions::reanchor_position_sigma).
   const std::vector<Timestamp>& reanchorTimes() const { return reanchor_times_; }
   const RunStats& stats() const { return stats_; }
 

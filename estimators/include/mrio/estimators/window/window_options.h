@@ -46,8 +46,9 @@ struct WindowOptions {
   /// than this, or by directions near its eigenvalue floor, it holds the oldest slot's position
   /// instead (marginalization.h: PositionAnchor); heading, biases and their correlations stay.
   /// Without it a 38 min simulated drive with stops 12 min apart ended 171 m off (RTE 18.7 %: the
-  /// solves turned the heading by 10-50 deg at once), the front end 93 m. On the simulated loops and
-  /// slope runs it never acts. <= 0: only the floor test.
+  /// solves turned the heading by 10-50 deg at once), with it 78 m (0.86 %), the front end 93 m.
+  /// On the simulated loops and slope runs it never acts. <= 0: only the floor test. With a
+  /// barometer only the plan position is re-anchored: the height is observed.
   double reanchor_position_sigma = 4.0;
   int solve_every_slots = 8;  ///< solve once this many new slots have arrived (~0.8 s at 10 Hz)
   // Doppler residuals
