@@ -11,17 +11,8 @@ namespace mrio {
 
 namespace {
 using RowMajorMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-
-/// Pseudo-inverse of a symmetric positive semi-definite matrix.
-Eigen::MatrixXd pseudoInverse(const Eigen::MatrixXd& H, double relative_eps) {
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (H + H.transpose()));
-  const Eigen::VectorXd& l = es.eigenvalues();
-  const double eps = relative_eps * std::max(l.maxCoeff(), 0.0);
-  Eigen::VectorXd inv = Eigen::VectorXd::Zero(l.size());
-  for (int i = 0; i < l.size(); ++i)
-    if (l(i) > eps && l(i) > 0.0) inv(i) = 1.0 / l(i);
-  return es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
-}
+using EigenSolver = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>;
+EigenSolver eigenOf(const Eigen::MatrixXd& H) { return EigenSolver(0.5 * (H + H.transpose())); }
 
 /// J with J^T J = H and r0 with J^T r0 = g, and H's pseudo-inverse, over the directions H holds:
 /// eigenvalues below relative_eps times the largest are taken as zero, so the prior stays positive
@@ -34,8 +25,6 @@ struct SquareRoot {
   Eigen::MatrixXd pinv;
   int rank = 0;
 };
-using EigenSolver = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>;
-EigenSolver eigenOf(const Eigen::MatrixXd& H) { return EigenSolver(0.5 * (H + H.transpose())); }
 
 SquareRoot squareRoot(const EigenSolver& es, const Eigen::VectorXd& g, double relative_eps) {
   const int n = static_cast<int>(es.eigenvalues().size());
@@ -58,6 +47,11 @@ SquareRoot squareRoot(const EigenSolver& es, const Eigen::VectorXd& g, double re
     out.pinv.noalias() += v * v.transpose() / l(i);
   }
   return out;
+}
+
+/// Pseudo-inverse of a symmetric positive semi-definite matrix, with the same floor.
+Eigen::MatrixXd pseudoInverse(const Eigen::MatrixXd& H, double relative_eps) {
+  return squareRoot(eigenOf(H), Eigen::VectorXd::Zero(H.rows()), relative_eps).pinv;
 }
 
 /// Whether the prior (eigen-decomposed) holds the position at tangent offset `po` worse than the
