@@ -1,5 +1,6 @@
 #pragma once
 // A per-test temporary folder, removed with everything in it when the test ends.
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -28,5 +29,13 @@ class TempDir {
  private:
   std::filesystem::path path_;
 };
+
+/// A file path named after the running test and `name`, in one folder per test process that is
+/// removed when the process exits, so that a test's files do not pile up in /tmp run after run.
+inline std::string testFilePath(const std::string& name) {
+  static const TempDir dir("mrio_test_files");
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  return dir.file(std::string(info->test_suite_name()) + "_" + info->name() + "_" + name);
+}
 
 }  // namespace mrio::test

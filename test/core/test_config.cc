@@ -7,19 +7,15 @@
 #include <string>
 #include <vector>
 
+#include "common/temp_dir.h"
 #include "mrio/config/yaml_reader.h"
 #include "mrio/core/options_visitor.h"
 
 namespace mrio {
 namespace {
 
-std::string tempPath(const std::string& name) {
-  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  return ::testing::TempDir() + "mrio_" + info->test_suite_name() + "_" + info->name() + "_" + name;
-}
-
 std::string writeFile(const std::string& name, const std::string& text) {
-  const std::string path = tempPath(name);
+  const std::string path = test::testFilePath(name);
   std::ofstream(path) << text;
   return path;
 }

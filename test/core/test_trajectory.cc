@@ -5,16 +5,12 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/temp_dir.h"
 #include "mrio/core/so3.h"
 #include "mrio/core/trajectory.h"
 
 namespace mrio {
 namespace {
-
-std::string tempPath(const std::string& name) {
-  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  return ::testing::TempDir() + "mrio_" + info->test_suite_name() + "_" + info->name() + "_" + name;
-}
 
 void writeText(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
@@ -47,7 +43,7 @@ TEST(TrajectoryTum, RoundTripKeepsNanosecondTimes) {
   traj.push_back(makePose(1'700'000'001'000'000'001LL, -0.5, 42.0, 7.0, -1.0, 1.2, 0.7));
   traj.push_back(makePose(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0));
   traj.push_back(makePose(-1'500'000'000LL, 1.0, 2.0, 3.0, 0.0, 0.0, 1.0));
-  const std::string path = tempPath("roundtrip.tum");
+  const std::string path = test::testFilePath("roundtrip.tum");
   writeTum(path, traj);
   const Trajectory back = readTum(path);
   ASSERT_EQ(back.size(), traj.size());
@@ -68,7 +64,7 @@ TEST(TrajectoryTum, LineFormat) {
 }
 
 TEST(TrajectoryTum, SkipsCommentsAndBlankLinesAndAcceptsCrlfAndCommas) {
-  const std::string path = tempPath("comments.tum");
+  const std::string path = test::testFilePath("comments.tum");
   writeText(path,
             "# timestamp tx ty tz qx qy qz qw\n"
             "\n"
@@ -87,7 +83,7 @@ TEST(TrajectoryTum, SkipsCommentsAndBlankLinesAndAcceptsCrlfAndCommas) {
 }
 
 TEST(TrajectoryTum, TimestampParsing) {
-  const std::string path = tempPath("times.tum");
+  const std::string path = test::testFilePath("times.tum");
   writeText(path,
             "1700000000.1234567894 0 0 0 0 0 0 1\n"  // rounds down
             "1700000000.1234567895 0 0 0 0 0 0 1\n"  // rounds up
@@ -104,7 +100,7 @@ TEST(TrajectoryTum, TimestampParsing) {
 }
 
 TEST(TrajectoryTum, MalformedLineNamesFileAndLine) {
-  const std::string path = tempPath("bad.tum");
+  const std::string path = test::testFilePath("bad.tum");
   const std::string good = "# header\n1.0 0 0 0 0 0 0 1\n";
   struct Case {
     std::string line;
@@ -128,7 +124,7 @@ TEST(TrajectoryTum, MalformedLineNamesFileAndLine) {
 }
 
 TEST(TrajectoryTum, MissingFileNamesFile) {
-  const std::string path = tempPath("does_not_exist.tum");
+  const std::string path = test::testFilePath("does_not_exist.tum");
   try {
     readTum(path);
     FAIL() << "expected an exception";
@@ -138,12 +134,12 @@ TEST(TrajectoryTum, MissingFileNamesFile) {
 }
 
 TEST(TrajectoryTum, WriteToUnwritablePathThrows) {
-  const std::string path = tempPath("no_such_dir") + "/out.tum";
+  const std::string path = test::testFilePath("no_such_dir") + "/out.tum";
   EXPECT_THROW(writeTum(path, Trajectory{}), std::runtime_error);
 }
 
 TEST(TrajectoryTum, EmptyFileGivesEmptyTrajectory) {
-  const std::string path = tempPath("empty.tum");
+  const std::string path = test::testFilePath("empty.tum");
   writeText(path, "# only a comment\n");
   EXPECT_TRUE(readTum(path).empty());
 }

@@ -51,6 +51,11 @@ class SharedBag : public ::testing::Test {
     req.out_dir = out_dir_;
     result_ = runBag(req);
   }
+  static void TearDownTestSuite() {
+    if (out_dir_.empty()) return;  // no shared bag: nothing was written
+    std::error_code ec;            // best effort: a folder left behind is not a test failure
+    for (const std::string& dir : {out_dir_, out_dir_ + "_window"}) std::filesystem::remove_all(dir, ec);
+  }
   void SetUp() override { MRIO_SKIP_WITHOUT(test::demoBag()); }
   static std::string out_dir_;
   static RunResult result_;

@@ -11,16 +11,12 @@
 #include <string>
 #include <vector>
 
+#include "common/temp_dir.h"
 #include "mrio/core/so3.h"
 #include "mrio/estimators/mapping/radar_map.h"
 
 namespace mrio {
 namespace {
-
-std::string tempPath(const std::string& name) {
-  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  return ::testing::TempDir() + "mrio_" + info->test_suite_name() + "_" + info->name() + "_" + name;
-}
 
 Pose3 pose(double x, double y, double z, double roll, double pitch, double yaw) {
   Pose3 T;
@@ -197,7 +193,7 @@ TEST(RadarMap, WritePcdReadsBackWithTheExpectedPointCount) {
     map.add(T, pts_b);
   }
   EXPECT_EQ(map.rawSize(), 400u);
-  const std::string path = tempPath("map.pcd");
+  const std::string path = test::testFilePath("map.pcd");
   const std::size_t written = map.writePcd(path);
   EXPECT_EQ(written, 200u);
   const Pcd pcd = readPcd(path);
@@ -216,7 +212,7 @@ TEST(RadarMap, WritePcdReadsBackWithTheExpectedPointCount) {
 
 TEST(RadarMap, WritePcdOfAnEmptyMap) {
   RadarMap map{MapOptions{}};
-  const std::string path = tempPath("empty.pcd");
+  const std::string path = test::testFilePath("empty.pcd");
   EXPECT_EQ(map.writePcd(path), 0u);
   const Pcd pcd = readPcd(path);
   EXPECT_EQ(pcd.header.at("POINTS"), "0");

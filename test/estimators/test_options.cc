@@ -5,17 +5,13 @@
 #include <fstream>
 #include <string>
 
+#include "common/temp_dir.h"
 #include "mrio/config/yaml_reader.h"
 #include "mrio/estimators/factory/factory.h"
 #include "mrio/estimators/mapping/radar_map.h"
 
 namespace mrio {
 namespace {
-
-std::string tempPath(const std::string& name) {
-  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  return ::testing::TempDir() + "mrio_" + info->test_suite_name() + "_" + info->name() + "_" + name;
-}
 
 // Loads `yaml` as the file `path` into EstimatorSettings the way the run config does.
 EstimatorSettings load(YamlSection root) {
@@ -38,7 +34,7 @@ std::string errorOf(const std::string& path, const std::string& yaml) {
 }
 
 TEST(EstimatorOptions, UnknownKeyNamesFileAndFullKeyPath) {
-  const std::string path = tempPath("typo.yaml");
+  const std::string path = test::testFilePath("typo.yaml");
   const std::string msg = errorOf(path, "estimators:\n  mrio_ekf:\n    stage1:\n      accel_noisee: 0.03\n");
   EXPECT_NE(msg.find(path), std::string::npos) << msg;
   EXPECT_NE(msg.find("'estimators.mrio_ekf.stage1.accel_noisee'"), std::string::npos) << msg;
@@ -52,7 +48,7 @@ TEST(EstimatorOptions, UnknownKeyNamesFileAndFullKeyPath) {
 }
 
 TEST(EstimatorOptions, MistypedValueNamesKeyAndValue) {
-  const std::string path = tempPath("mistyped.yaml");
+  const std::string path = test::testFilePath("mistyped.yaml");
   std::string msg = errorOf(path, "estimators:\n  mrio_ekf:\n    stage1:\n      accel_noise: abc\n");
   EXPECT_NE(msg.find(path), std::string::npos) << msg;
   EXPECT_NE(msg.find("'estimators.mrio_ekf.stage1.accel_noise'"), std::string::npos) << msg;
@@ -71,7 +67,7 @@ TEST(EstimatorOptions, MistypedValueNamesKeyAndValue) {
 }
 
 TEST(EstimatorOptions, WrongChoiceListsTheAllowedValues) {
-  const std::string path = tempPath("choice.yaml");
+  const std::string path = test::testFilePath("choice.yaml");
   std::string msg = errorOf(path, "estimators:\n  mrio_ekf:\n    stage2:\n      mode: 4d\n");
   EXPECT_NE(msg.find("'estimators.mrio_ekf.stage2.mode'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("[2d, 3d]"), std::string::npos) << msg;
@@ -84,7 +80,7 @@ TEST(EstimatorOptions, WrongChoiceListsTheAllowedValues) {
 }
 
 TEST(EstimatorOptions, ValidFileLoadsAndKeepsDefaultsOfAbsentKeys) {
-  const std::string path = tempPath("valid.yaml");
+  const std::string path = test::testFilePath("valid.yaml");
   std::ofstream(path) << "estimators:\n"
                          "  mrio_ekf:\n"
                          "    slot_window_s: 0.02\n"

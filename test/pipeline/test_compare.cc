@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/temp_dir.h"
 #include "mrio/pipeline/compare.h"
 
 namespace mrio {
@@ -210,7 +211,7 @@ TEST(CompareCsv, OneLinePerRowAndAnUnwritablePathIsNamed) {
   failed.run.error = "bad \"cloud\" at t=3";
   failed.errors.reset();
   failed.loop.reset();
-  const std::string path = ::testing::TempDir() + "/mrio_compare_test.csv";
+  const std::string path = test::testFilePath("compare.csv");
   writeCompareCsv({ok, failed}, path);
   std::ifstream in(path);
   std::vector<std::string> lines;
