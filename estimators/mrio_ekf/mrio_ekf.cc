@@ -215,8 +215,8 @@ void MrioEkf::applyBarometer() {
   }
   stats_.count("baro/updates");
   if (record_slots_ && !slot_records_.empty()) {
-    slot_records_.back().baro_z = h->z;
-    slot_records_.back().baro_sigma = h->sigma;
+    slot_records_.back().terms.baro_z = h->z;
+    slot_records_.back().terms.baro_sigma = h->sigma;
   }
 }
 
@@ -224,9 +224,9 @@ void MrioEkf::recordBarometer() {
   if (!record_slots_ || slot_records_.empty() || !mode_3d_ || !baro_.referenced() || baro_.implausible())
     return;
   SlotRecord& rec = slot_records_.back();
-  rec.baro_started = true;
-  rec.baro_offset = stage2_3d_.baroOffset();
-  rec.baro_reference_sigma = baro_.referenceSigma();
+  rec.terms.baro_started = true;
+  rec.terms.baro_offset = stage2_3d_.baroOffset();
+  rec.terms.baro_reference_sigma = baro_.referenceSigma();
 }
 
 void MrioEkf::finish() {
@@ -315,8 +315,8 @@ void MrioEkf::applyNonHolonomic(const EgoVelocityResult& ego, double yaw_rate) {
   if ((lateral > 0.0 && !(taken & 1)) || (vertical > 0.0 && !(taken & 2)))
     stats_.count("stage2/nonholonomic_gated");
   if (record_slots_ && !slot_records_.empty()) {
-    slot_records_.back().nonholonomic_lateral_sigma = (taken & 1) ? lateral : 0.0;
-    slot_records_.back().nonholonomic_vertical_sigma = (taken & 2) ? vertical : 0.0;
+    slot_records_.back().terms.nonholonomic_lateral_sigma = (taken & 1) ? lateral : 0.0;
+    slot_records_.back().terms.nonholonomic_vertical_sigma = (taken & 2) ? vertical : 0.0;
   }
 }
 
@@ -327,7 +327,7 @@ std::optional<double> MrioEkf::silentRadarSigma(const std::vector<SlotScan>& sca
 }
 
 void MrioEkf::applySilentRadar(double sigma) {
-  if (record_slots_ && !slot_records_.empty()) slot_records_.back().silent_sigma = sigma;
+  if (record_slots_ && !slot_records_.empty()) slot_records_.back().terms.silent_sigma = sigma;
   stage1_.updateZeroVelocity(sigma);
   if (mode_3d_) {
     stage2_3d_.updateBodyVelocity(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity() * sigma * sigma,
@@ -426,8 +426,8 @@ void MrioEkf::processSlot() {
   if (quiet && (standstill.velocity || !settled)) {
     const double rate_sigma = standstillGyroSigma();
     if (record_slots_ && !slot_records_.empty()) {
-      slot_records_.back().zero_rate_sample_sigma = rate_sigma;
-      slot_records_.back().quiet = true;
+      slot_records_.back().terms.zero_rate_sample_sigma = rate_sigma;
+      slot_records_.back().terms.quiet = true;
     }
     if (gyro_count_ > 0)
       rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_), {gyro_sum_, gyro_count_, rate_sigma});

@@ -107,16 +107,7 @@ void MrioWindow::collectFrontEnd() {
       in.t = t;
       in.guess = initialGuess(out.state);
       in.is_static = out.state.is_static;
-      in.silent_sigma = rec.silent_sigma;
-      in.zero_rate_sample_sigma = rec.zero_rate_sample_sigma;
-      in.quiet = rec.quiet;
-      in.baro_z = rec.baro_z;
-      in.baro_sigma = rec.baro_sigma;
-      in.baro_started = rec.baro_started;
-      in.baro_offset = rec.baro_offset;
-      in.baro_reference_sigma = rec.baro_reference_sigma;
-      in.nonholonomic_lateral_sigma = rec.nonholonomic_lateral_sigma;
-      in.nonholonomic_vertical_sigma = rec.nonholonomic_vertical_sigma;
+      in.terms = rec.terms;
       in.realtime = out;
       in.realtime.smoothed = false;
       // The front end refers a slot to the IMU sample it had propagated to: the latest one, or the

@@ -145,10 +145,10 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
   Eigen::Map<Vec3>{s.speed_bias.data() + 3} = g.accel_bias;
   Eigen::Map<Vec3>{s.speed_bias.data() + 6} = g.gyro_bias;
   if (!slots_.empty()) s.accel_bias_rate = slots_.back().accel_bias_rate;
-  s.has_baro = input.baro_started;
+  s.has_baro = input.terms.baro_started;
   if (s.has_baro) {
     const bool continues = !slots_.empty() && slots_.back().has_baro;
-    s.baro_offset[0] = continues ? slots_.back().baro_offset[0] : input.baro_offset;
+    s.baro_offset[0] = continues ? slots_.back().baro_offset[0] : input.terms.baro_offset;
     s.baro_first = !continues;
   }
 
@@ -157,7 +157,7 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
     s.static_since = input.t;
   } else {
     Slot& prev = slots_.back();
-    s.static_since = prev.in.quiet ? prev.static_since : input.t;
+    s.static_since = prev.in.terms.quiet ? prev.static_since : input.t;
     const Eigen::Map<const Vec3> ba(prev.speed_bias.data() + 3), bg(prev.speed_bias.data() + 6);
     prev.imu_to_next = std::make_unique<ImuPreintegration>(noise_, ba, bg);
     BodyImu last = prev.in.imu;
@@ -202,10 +202,10 @@ bool SlidingWindow::calibratesGyro(std::size_t k) const {
   // As the front end's rate slots: gathered while quiet, past the settling time, once the quiet has
   // outlasted them by the lookahead and a zero velocity has been taken.
   const Slot& s = slots_[k];
-  if (!s.in.quiet || s.gyro_count == 0) return false;
+  if (!s.in.terms.quiet || s.gyro_count == 0) return false;
   if (toSeconds(s.in.t - s.static_since) < options_.front_end.standstill_rate_settle_s - 1e-6) return false;
   for (std::size_t j = k + 1; j < slots_.size(); ++j) {
-    if (!slots_[j].in.quiet) return false;
+    if (!slots_[j].in.terms.quiet) return false;
     if (slots_[j].in.is_static &&
         toSeconds(slots_[j].in.t - s.in.t) >= options_.front_end.standstill_rate_lookahead_s - 1e-6)
       return true;
@@ -242,21 +242,24 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     add(std::make_unique<GravityDirectionFactor>(s.in.ahrs_q_wb->conjugate() * Vec3::UnitZ(),
                                                  options_.ahrs_tilt_sigma),
         {kPose});
-  if (s.has_baro && s.in.baro_sigma > 0.0)
-    add(std::make_unique<HeightFactor>(s.in.baro_z, s.in.baro_sigma), {kPose, kBaro});
+  const SlotTerms& terms = s.in.terms;  // what the front end applied here
+  if (s.has_baro && terms.baro_sigma > 0.0)
+    add(std::make_unique<HeightFactor>(terms.baro_z, terms.baro_sigma), {kPose, kBaro});
   if (s.baro_first)
-    add(isotropicPrior({s.in.baro_offset}, std::max(s.in.baro_reference_sigma, kBaroStartSigmaMin)), {kBaro});
-  if (s.in.silent_sigma > 0.0 && !s.in.is_static)
-    add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / s.in.silent_sigma),
+    add(isotropicPrior({terms.baro_offset}, std::max(terms.baro_reference_sigma, kBaroStartSigmaMin)),
+        {kBaro});
+  if (terms.silent_sigma > 0.0 && !s.in.is_static)
+    add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / terms.silent_sigma),
         {kPose, kSpeedBias});
   if (s.in.is_static)
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), Mat3::Identity() / options_.zero_velocity_sigma),
         {kPose, kSpeedBias});
-  if (!s.in.is_static && (s.in.nonholonomic_lateral_sigma > 0.0 || s.in.nonholonomic_vertical_sigma > 0.0)) {
+  if (!s.in.is_static &&
+      (terms.nonholonomic_lateral_sigma > 0.0 || terms.nonholonomic_vertical_sigma > 0.0)) {
     // The ground-robot constraint where the front end took it: rows for v_b.y and v_b.z only.
     Mat3 L = Mat3::Zero();
-    if (s.in.nonholonomic_lateral_sigma > 0.0) L(1, 1) = 1.0 / s.in.nonholonomic_lateral_sigma;
-    if (s.in.nonholonomic_vertical_sigma > 0.0) L(2, 2) = 1.0 / s.in.nonholonomic_vertical_sigma;
+    if (terms.nonholonomic_lateral_sigma > 0.0) L(1, 1) = 1.0 / terms.nonholonomic_lateral_sigma;
+    if (terms.nonholonomic_vertical_sigma > 0.0) L(2, 2) = 1.0 / terms.nonholonomic_vertical_sigma;
     add(std::make_unique<BodyVelocityFactor>(Vec3::Zero(), L), {kPose, kSpeedBias});
   }
   if (calibratesGyro(k)) {
@@ -264,7 +267,7 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     b0.tail<3>() = s.gyro_mean;
     Eigen::Matrix<double, 6, 6> L = Eigen::Matrix<double, 6, 6>::Zero();
     const double sigma =
-        s.in.zero_rate_sample_sigma > 0.0 ? s.in.zero_rate_sample_sigma : options_.zero_rate_sigma;
+        terms.zero_rate_sample_sigma > 0.0 ? terms.zero_rate_sample_sigma : options_.zero_rate_sigma;
     L.bottomRightCorner<3, 3>() = Mat3::Identity() * std::sqrt(s.gyro_count) / sigma;
     add(std::make_unique<BiasFactor>(b0, L), {kSpeedBias});
   }

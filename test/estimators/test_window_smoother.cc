@@ -84,11 +84,11 @@ class SlotFeeder {
       in.guess.gyro_bias = w.newest().gyro_bias;
     }
     if (baro_offset_) {
-      in.baro_started = true;
-      in.baro_offset = *baro_offset_;
-      in.baro_reference_sigma = 0.1;
-      in.baro_sigma = 0.2;
-      in.baro_z = sc_.p(t).z() + *baro_offset_ + 0.2 * n(rng_);
+      in.terms.baro_started = true;
+      in.terms.baro_offset = *baro_offset_;
+      in.terms.baro_reference_sigma = 0.1;
+      in.terms.baro_sigma = 0.2;
+      in.terms.baro_z = sc_.p(t).z() + *baro_offset_ + 0.2 * n(rng_);
     }
     const Vec3 v_b = sc_.R(t).transpose() * sc_.v(t);
     for (int r = 0; r < static_cast<int>(rig_.radars.size()); ++r) {
@@ -595,7 +595,7 @@ TEST(SlidingWindow, QuietSlotsCalibrateTheGyroBeforeTheStandstillSettles) {
       in.guess.p_wb = Vec3(1.0, 2.0, 0.0);
       if (!w.empty()) in.guess.gyro_bias = w.newest().gyro_bias;
       in.is_static = k >= slots - 5;
-      in.quiet = quiet_before_static || in.is_static;
+      in.terms.quiet = quiet_before_static || in.is_static;
       for (int r = 0; r < static_cast<int>(rig.radars.size()); ++r) {
         WindowScan scan;
         scan.radar_id = r;

@@ -19,6 +19,7 @@
 #include "mrio/estimators/common/motion_confirmation.h"
 #include "mrio/estimators/common/nonholonomic.h"
 #include "mrio/estimators/common/radar_slot.h"
+#include "mrio/estimators/common/slot_terms.h"
 #include "mrio/estimators/common/standstill_detector.h"
 #include "mrio/estimators/ego_velocity/ego_velocity.h"
 #include "mrio/estimators/estimator.h"
@@ -108,23 +109,7 @@ class MrioEkf : public EstimatorBase {
     std::vector<Eigen::Vector3d> omega_b;                 ///< bias-corrected body rate per scan
     std::vector<Eigen::Vector3d> velocity_offset_b;       ///< v_b(scan) - v_b(t) per scan
     Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  ///< the front end's at the slot
-    double silent_sigma = 0.0;  ///< > 0: every radar came back empty, v_b = 0 with this sigma [m/s]
-    /// > 0: at a standstill, the gyro's per-sample scatter the front end's zero-rate term uses [rad/s]
-    double zero_rate_sample_sigma = 0.0;
-    /// IMU quiet and the radar not moving: the gyro may calibrate here, even while the robot still
-    /// rolls to a stop and takes no zero velocity yet (the state's is_static).
-    bool quiet = false;
-    /// > 0: the barometric height Stage II took at this slot, baro_z [m], with this sigma [m]
-    double baro_sigma = 0.0;
-    double baro_z = 0.0;
-    /// Stage II's barometer offset b_h exists from the slot the reference was taken: its estimate at
-    /// this slot, and the reference's own sigma (a back end's start prior).
-    bool baro_started = false;
-    double baro_offset = 0.0;
-    double baro_reference_sigma = 0.0;
-    /// > 0: the ground-robot constraint Stage II took here, v_b.y = 0 / v_b.z = 0 with this sigma [m/s]
-    double nonholonomic_lateral_sigma = 0.0;
-    double nonholonomic_vertical_sigma = 0.0;
+    SlotTerms terms;                                      ///< what else the front end applied at the slot
   };
   /// Records every closed slot (off by default: costs a copy of the scans).
   void setRecordSlots(bool on) { record_slots_ = on; }

@@ -15,6 +15,7 @@
 #include "mrio/core/rig.h"
 #include "mrio/core/stats.h"
 #include "mrio/estimators/common/imu_frontend.h"
+#include "mrio/estimators/common/slot_terms.h"
 #include "mrio/estimators/estimator.h"
 #include "mrio/estimators/window/factors.h"
 #include "mrio/estimators/window/marginalization.h"
@@ -37,20 +38,7 @@ struct SlotInput {
   NavState guess;                 ///< initial guess (q_wb, p_wb, v_w, biases)
   std::vector<WindowScan> scans;  ///< all points after the sensing-radius filter
   bool is_static = false;
-  double silent_sigma = 0.0;  ///< > 0: the radars came back empty (MrioEkf::SlotRecord), v_b = 0
-  /// > 0: the per-sample gyro sigma of the zero-rate term (MrioEkf::SlotRecord), else zero_rate_sigma
-  double zero_rate_sample_sigma = 0.0;
-  bool quiet = false;       ///< the gyro may calibrate here (MrioEkf::SlotRecord::quiet)
-  double baro_sigma = 0.0;  ///< > 0: a barometric height baro_z [m] with this sigma (MrioEkf::SlotRecord)
-  double baro_z = 0.0;
-  /// The front end's barometer offset (MrioEkf::SlotRecord): a slot has an offset block once it has
-  /// started; the estimate is the first block's guess, the reference's sigma its start prior.
-  bool baro_started = false;
-  double baro_offset = 0.0;
-  double baro_reference_sigma = 0.0;
-  /// > 0: the ground-robot constraint the front end took here (MrioEkf::SlotRecord), v_b.y = 0 / v_b.z = 0
-  double nonholonomic_lateral_sigma = 0.0;
-  double nonholonomic_vertical_sigma = 0.0;
+  SlotTerms terms;  ///< the front end's other terms at the slot (MrioEkf::SlotRecord)
   std::optional<Eigen::Quaterniond> ahrs_q_wb;
   EstimatorOutput realtime;  ///< the front end's output of this slot (kept for the output)
   BodyImu imu;               ///< the IMU sample at the slot's time
