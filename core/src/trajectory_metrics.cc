@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <utility>
 
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
@@ -39,15 +40,19 @@ std::vector<double> gtDistances(const std::vector<PoseMatch>& matches) {
   return d;
 }
 
-Pose3 alignSe2(const std::vector<PoseMatch>& m) {
-  const double n = static_cast<double>(m.size());
+// Mean estimated and mean ground-truth position of the matches.
+std::pair<Eigen::Vector3d, Eigen::Vector3d> centroids(const std::vector<PoseMatch>& m) {
   Eigen::Vector3d mu_e = Eigen::Vector3d::Zero(), mu_g = Eigen::Vector3d::Zero();
   for (const PoseMatch& x : m) {
     mu_e += x.est.p;
     mu_g += x.gt.p;
   }
-  mu_e /= n;
-  mu_g /= n;
+  const double n = static_cast<double>(m.size());
+  return {mu_e / n, mu_g / n};
+}
+
+Pose3 alignSe2(const std::vector<PoseMatch>& m) {
+  const auto [mu_e, mu_g] = centroids(m);
   // Maximise sum b.R(theta)a = C cos(theta) + S sin(theta) over centred xy positions a (est), b (gt).
   double c = 0.0, s = 0.0;
   for (const PoseMatch& x : m) {
@@ -67,14 +72,7 @@ Pose3 alignSe2(const std::vector<PoseMatch>& m) {
 }
 
 Pose3 alignSe3(const std::vector<PoseMatch>& m) {
-  const double n = static_cast<double>(m.size());
-  Eigen::Vector3d mu_e = Eigen::Vector3d::Zero(), mu_g = Eigen::Vector3d::Zero();
-  for (const PoseMatch& x : m) {
-    mu_e += x.est.p;
-    mu_g += x.gt.p;
-  }
-  mu_e /= n;
-  mu_g /= n;
+  const auto [mu_e, mu_g] = centroids(m);
   // Maximise tr(R H): positions give sum a b^T, orientations sum R_est R_gt^T.
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
   for (const PoseMatch& x : m) {
