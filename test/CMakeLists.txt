@@ -32,6 +32,12 @@ add_test(NAME CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop
 set_tests_properties(CrossGenerator.EstimatorsOnTheIndependentSimulatorsLoop PROPERTIES
   SKIP_RETURN_CODE 77 TIMEOUT 600)
 
+# tools/scripts/heading_bound.py (the information bound on heading quoted in the notes) against closed
+# forms. Skipped (exit 77) where Debian's python3-numpy is missing.
+add_test(NAME HeadingBound.MatchesTheClosedFormsOfAStraightDrive
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/end_to_end/heading_bound_test.py)
+set_tests_properties(HeadingBound.MatchesTheClosedFormsOfAStraightDrive PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+
 # `mrio demo` (the README's main command) without plots: every estimator in its table and compare.csv.
 add_test(NAME Demo.EveryEstimatorRunsAndIsTabulated
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/end_to_end/test_demo.sh $<TARGET_FILE:mrio>)
