@@ -4,7 +4,7 @@
 ground-truth form, record times, duplicates, IMU rate and gaps, standstill length, radar subsets),
 then optionally run `mrio compare` on each: a robustness audit for recordings from other tools.
 
-Usage (Debian's /usr/bin/python3 with python3-rosbag, python3-numpy, python3-scipy):
+Usage (Debian's /usr/bin/python3 with python3-rosbag, python3-numpy, python3-scipy, python3-nav-msgs):
   convention_variants.py SIM.bag OUTDIR [NAME_SUBSTRING ...] [--force] [--run path/to/mrio]
 SIM.bag must come from `mrio sim` (topics /imu, /radar_*/points, /tf_static with imu_link).
 Writes OUTDIR/<variant>.bag (+ <variant>.yaml when the variant needs a config); with --run, one
@@ -16,14 +16,19 @@ import os
 import random
 import sys
 
-import numpy as np
-import rosbag
-import rospy
-from geometry_msgs.msg import PoseStamped, TransformStamped
-from nav_msgs.msg import Odometry
-from scipy.spatial.transform import Rotation as R
-from sensor_msgs.msg import PointField
-from tf2_msgs.msg import TFMessage
+try:
+    import numpy as np
+    import rosbag
+    import rospy
+    from geometry_msgs.msg import PoseStamped, TransformStamped
+    from nav_msgs.msg import Odometry
+    from scipy.spatial.transform import Rotation as R
+    from sensor_msgs.msg import PointField
+    from tf2_msgs.msg import TFMessage
+except ImportError as e:
+    sys.exit("convention_variants: %s; it needs Debian's /usr/bin/python3 with python3-rosbag, python3-numpy, "
+             "python3-scipy, python3-geometry-msgs, python3-nav-msgs, python3-sensor-msgs and python3-tf2-msgs"
+             % e)
 
 ARGS = [a for a in sys.argv[1:]]
 RUN = None

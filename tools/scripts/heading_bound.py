@@ -27,13 +27,19 @@ import json
 import math
 import sys
 
-import numpy as np
+try:
+    import numpy as np
+except ImportError:
+    sys.exit("heading_bound: needs Debian's /usr/bin/python3 with python3-numpy")
 
 
 def load_sidecar(path):
     """(standstills [(a, b)] in s from the run's start, noise density, walk) from a sidecar."""
-    with open(path) as f:
-        d = json.load(f)
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except (OSError, ValueError) as e:
+        sys.exit("heading_bound: cannot read %s: %s" % (path, e))
     if "standstills_s" in d:  # mrio sim
         g = d["imu_profile"]["gyro"]
         return [tuple(s) for s in d["standstills_s"]], g["noise_density"], g["bias_random_walk"]
@@ -96,12 +102,18 @@ def main():
     if a.sidecar:
         stops, nd, q = load_sidecar(a.sidecar)
     if a.stops:
-        stops = [tuple(float(x) for x in s.split("-")) for s in a.stops.split(",")]
+        try:
+            stops = [(float(s.split("-")[0]), float(s.split("-")[1])) for s in a.stops.split(",")]
+        except (ValueError, IndexError):
+            sys.exit("heading_bound: --stops wants a-b,c-d (seconds from the first pose), not '%s'" % a.stops)
     nd = a.noise_density if a.noise_density is not None else nd
     q = a.walk if a.walk is not None else q
     if nd is None or q is None or not stops:
         sys.exit("heading_bound: give --sidecar, or --stops, --noise-density and --walk")
-    gt = np.loadtxt(a.gt, comments="#")
+    try:
+        gt = np.loadtxt(a.gt, comments="#", ndmin=2)
+    except (OSError, ValueError) as e:
+        sys.exit("heading_bound: cannot read %s: %s" % (a.gt, e))
     if gt.ndim != 2 or gt.shape[1] < 8 or len(gt) < 2:
         sys.exit("heading_bound: %s is not a TUM trajectory (t x y z qx qy qz qw)" % a.gt)
     b = bounds(gt[:, 0], gt[:, 1:3], stops, nd, q, a.settle, a.lookahead)
