@@ -12,7 +12,7 @@ plus white noise (noise density), b_z is a random walk, and the interior of each
 (--settle / --lookahead left out, as mrio-ekf does) measures b_z through the gyro's zero rate while
 the heading holds.
 Radar speed errors, tilt and everything else are left out, so real estimators sit above these
-figures. MRIO's radars cannot lift the bound: over their lever arms (~0.2 m) the Doppler's yaw rate per
+figures on average (the bounds are expected RMS values: one run may fall below them). MRIO's radars cannot lift the bound: over their lever arms (~0.2 m) the Doppler's yaw rate per
 radar cycle is two orders of magnitude noisier than the gyro's.
 
 Usage (Debian's /usr/bin/python3 with python3-numpy):
