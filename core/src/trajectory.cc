@@ -87,6 +87,10 @@ Trajectory readTum(const std::string& path) {
     throw std::runtime_error("cannot open TUM trajectory '" + path +
                              "' for reading: " + std::strerror(errno));
   }
+  return readTum(in, path);
+}
+
+Trajectory readTum(std::istream& in, const std::string& path) {
   Trajectory traj;
   std::string line;
   int line_no = 0;

@@ -1,12 +1,36 @@
-# libFuzzer targets (clang only): cmake -DCMAKE_CXX_COMPILER=clang++, then run e.g.
-#   ./fuzz_pointcloud_decode -max_total_time=60
-if(CMAKE_CXX_COMPILER_ID MATCHES Clang)
-  set(_mrio_drivers_private ${CMAKE_CURRENT_SOURCE_DIR}/../../drivers/rosbag)
-  # The decoder is compiled into the target so libFuzzer's coverage instrumentation sees it.
-  add_executable(fuzz_pointcloud_decode fuzz_pointcloud_decode.cc ${_mrio_drivers_private}/pointcloud_decode.cc)
-  target_include_directories(fuzz_pointcloud_decode PRIVATE ${_mrio_drivers_private})
-  target_compile_options(fuzz_pointcloud_decode PRIVATE ${MRIO_WARNINGS} -fsanitize=fuzzer,address,undefined
-    -fno-omit-frame-pointer)
-  target_link_options(fuzz_pointcloud_decode PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_libraries(fuzz_pointcloud_decode PRIVATE mrio_core fmt::fmt)
-endif()
+# Fuzz targets for the parsers: PointCloud2 decoding, TUM trajectories (and the metrics on them), run
+# configurations (and the estimator a valid one creates), simulator truth sidecars.
+#  - clang: libFuzzer binaries (cmake -DCMAKE_CXX_COMPILER=clang++), run e.g.
+#      ./fuzz_tum_eval -max_total_time=60 CORPUS_COPY/   (libFuzzer adds its finds to that folder)
+#  - otherwise: linked with fuzz_driver.cc and run as tests (Fuzz.*) on a fixed seed, under the
+#    sanitizers in the sanitizer build.
+set(_mrio_drivers_private ${CMAKE_CURRENT_SOURCE_DIR}/../../drivers/rosbag)
+set(_corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
+
+# mrio_add_fuzz_target(NAME SOURCES... LIBS libs... RUNS n CORPUS paths...)
+function(mrio_add_fuzz_target name)
+  cmake_parse_arguments(F "" "RUNS" "SOURCES;LIBS;CORPUS" ${ARGN})
+  if(CMAKE_CXX_COMPILER_ID MATCHES Clang)
+    add_executable(${name} ${F_SOURCES})
+    target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined -fno-omit-frame-pointer)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  else()
+    add_executable(${name} ${F_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_driver.cc)
+    add_test(NAME Fuzz.${name} COMMAND ${name} --runs ${F_RUNS} --seed 1 ${F_CORPUS}
+      WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(Fuzz.${name} PROPERTIES TIMEOUT 600)
+  endif()
+  target_compile_options(${name} PRIVATE ${MRIO_WARNINGS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${_mrio_drivers_private})
+  target_link_libraries(${name} PRIVATE ${F_LIBS})
+endfunction()
+
+# The decoder is compiled into its target so libFuzzer's coverage instrumentation sees it.
+mrio_add_fuzz_target(fuzz_pointcloud_decode RUNS 100000
+  SOURCES fuzz_pointcloud_decode.cc ${_mrio_drivers_private}/pointcloud_decode.cc LIBS mrio_core fmt::fmt)
+mrio_add_fuzz_target(fuzz_tum_eval RUNS 200000 SOURCES fuzz_tum_eval.cc LIBS mrio_core CORPUS ${_corpus}/tum)
+mrio_add_fuzz_target(fuzz_sim_sidecar RUNS 50000 SOURCES fuzz_sim_sidecar.cc LIBS mrio_pipeline
+  CORPUS ${_corpus}/sidecar)
+mrio_add_fuzz_target(fuzz_run_config RUNS 10000 SOURCES fuzz_run_config.cc LIBS mrio_pipeline
+  CORPUS ${_corpus}/config ${CMAKE_SOURCE_DIR}/config/ti_mmwave_demo.yaml
+  ${CMAKE_SOURCE_DIR}/config/ekf_rio_published.yaml)

@@ -64,13 +64,25 @@ std::optional<TrueBiasHistory> readSecondSimulator(const YAML::Node& root, const
 }  // namespace
 
 std::optional<TrueBiasHistory> readSimSidecar(const std::string& json_path, std::string* error) {
+  std::ifstream in(json_path);
+  if (!in) {
+    if (error) *error = json_path + ": cannot open";
+    return std::nullopt;
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  return readSimSidecarText(text.str(), json_path, error);
+}
+
+std::optional<TrueBiasHistory> readSimSidecarText(const std::string& text, const std::string& name,
+                                                  std::string* error) {
   const auto fail = [&](const std::string& why) -> std::optional<TrueBiasHistory> {
-    if (error) *error = json_path + ": " + why;
+    if (error) *error = name + ": " + why;
     return std::nullopt;
   };
   YAML::Node root;
   try {
-    root = YAML::LoadFile(json_path);  // JSON is YAML
+    root = YAML::Load(text);  // JSON is YAML
   } catch (const std::exception& e) {
     return fail(e.what());
   }

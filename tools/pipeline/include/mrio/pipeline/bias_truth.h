@@ -21,6 +21,9 @@ struct TrueBiasHistory {
 
 /// Reads the sidecar; nullopt (with the reason in `error`) when it is missing or not one of ours.
 std::optional<TrueBiasHistory> readSimSidecar(const std::string& json_path, std::string* error = nullptr);
+/// The same from the sidecar's text; `name` stands for the file in the error.
+std::optional<TrueBiasHistory> readSimSidecarText(const std::string& text, const std::string& name,
+                                                  std::string* error = nullptr);
 
 struct BiasErrors {
   double accel_rms = 0.0;  ///< [m/s^2] RMS of |estimated - true| (body frame)
