@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <limits>
 #include <random>
 
@@ -562,7 +563,22 @@ TEST(BagInventory, MissingOrInvalidFilesNameTheFile) {
                 const BagInventory inv = inspectBag(truncated);
                 readAll(truncated, resolveInput(inv, {}, nullptr));
               }),
-              HasSubstr(truncated));
+              AllOf(HasSubstr(truncated), HasSubstr("cut short"), HasSubstr("rosbag reindex " + truncated)));
+  // A recording that never closed (killed, power lost) has index_pos 0 in its bag header record.
+  const std::string unindexed = dir.file("unindexed.bag");
+  {
+    std::ifstream in(dir.file("full.bag"), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t at = bytes.find("index_pos=");
+    ASSERT_NE(at, std::string::npos);
+    bytes.replace(at + 10, 8, std::string(8, '\0'));
+    std::ofstream(unindexed, std::ios::binary) << bytes;
+  }
+  EXPECT_THAT(errorOf([&] { inspectBag(unindexed); }),
+              AllOf(HasSubstr(unindexed), HasSubstr("did not end cleanly"), HasSubstr("rosbag reindex")));
+  const std::string ros2 = dir.file("ros2.db3");
+  std::ofstream(ros2) << "SQLite format 3" << '\0' << "rest";
+  EXPECT_THAT(errorOf([&] { inspectBag(ros2); }), AllOf(HasSubstr(ros2), HasSubstr("ROS 2")));
   EXPECT_THAT(errorOf([&] { BagWriter w(dir.file("no_such_dir/out.bag")); }),
               HasSubstr("no_such_dir/out.bag"));
 }
