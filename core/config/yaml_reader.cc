@@ -1,6 +1,7 @@
 #include "mrio/config/yaml_reader.h"
 
 #include <fmt/format.h>
+#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
 
 #include <fstream>
@@ -23,6 +24,9 @@ YamlSection YamlSection::loadString(const std::string& text, const std::string& 
   YAML::Node root;
   try {
     root = YAML::Load(text);
+  } catch (const YAML::DeepRecursion& e) {  // yaml-cpp's own message for it is "bad file"
+    throw ConfigError(fmt::format("{}: YAML nested too deeply ({} levels) at line {}, column {}", name,
+                                  e.depth(), e.mark.line + 1, e.mark.column + 1));
   } catch (const YAML::Exception& e) {
     throw ConfigError(fmt::format("{}: YAML syntax error at line {}, column {}: {}", name, e.mark.line + 1,
                                   e.mark.column + 1, e.msg));

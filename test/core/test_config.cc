@@ -164,6 +164,9 @@ TEST(YamlConfig, SyntaxErrorsAndBadFilesNameTheFile) {
   EXPECT_CONTAINS(msg, path + ": YAML syntax error at line");
   EXPECT_CONTAINS(loadError(writeFile("list.yaml", "- a\n- b\n")), "the top level must be a mapping");
   EXPECT_CONTAINS(loadError("/nonexistent/mrio.yaml"), "/nonexistent/mrio.yaml: cannot open");
+  // yaml-cpp stops at 500 levels and calls it "bad file"; the error says what is wrong instead.
+  EXPECT_CONTAINS(loadError(writeFile("deep.yaml", "estimator: " + std::string(2000, '['))),
+                  "deep.yaml: YAML nested too deeply (500 levels)");
 }
 
 TEST(YamlConfig, SequencesNameTheElement) {
