@@ -63,8 +63,9 @@ estimators:
     outlier_percentil_radar: 0.05       # [D] chi-square(3) gate at the 95 % quantile (<= 0.001: off)
     use_w: true                         # [D] use_w: lever arm omega x l_br in the measurement
     radar_frame_ms: 18.5                # [C] radar_frame_ms: clone at trigger + half the frame
-                                        #     ([D]'s node accepts any IMU sample within one sample
-                                        #     period of that: ~4.9 ms after the trigger at 205 Hz)
+    clone_timing: imu_sample            # [D] ekf_rio_ros.cpp iterate(): the clone is taken at the
+                                        #     first IMU sample with |t - trigger - frame / 2| < dt,
+                                        #     up to one sample early (exact: propagated to that time)
     estimate_extrinsics: true           # [D] EKF-RIO calibrates l_b_r and q_b_r online
     estimate_time_offset: false         # [D] has no time-offset state; true: the [K] extension
                                         #     (use_temp_calib: True there)

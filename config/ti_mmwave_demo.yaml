@@ -18,6 +18,8 @@ radars:
     topic: /ti_mmwave/radar_scan_pcl
     trigger_topic: /sensor_platform/radar_right/trigger
     doppler_field: velocity
+    # time_offset_s: 0.09768   # pairs each scan with the next trigger, as the published EKF-RIO
+    #                          # node does on this bag: ekf-rio then ends where it does (0.156 m)
     T_br:
       translation: [0.03, 0.03, -0.06]
       rotation_xyzw: [-0.918681230966, 0.386946837458, 0.071757109422, 0.033880048171]

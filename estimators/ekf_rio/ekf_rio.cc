@@ -33,6 +33,8 @@ std::string EkfRioOptions::validate() const {
   if (!(outlier_percentil_radar >= 0.0 && outlier_percentil_radar < 1.0))
     return "outlier_percentil_radar must be in [0, 1)";
   if (!(radar_frame_ms >= 0.0 && radar_frame_ms < 1000.0)) return "radar_frame_ms must be in [0, 1000)";
+  if (clone_timing != "imu_sample" && clone_timing != "exact")
+    return "clone_timing must be imu_sample or exact";
   if (init_mode != "standstill" && init_mode != "fixed") return "init_mode must be standstill or fixed";
   if (!(init_duration_s > 0.0)) return "init_duration_s must be > 0";
   if (!(g_n > 0.0)) return "g_n must be > 0";
@@ -57,6 +59,7 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
   v.field("outlier_percentil_radar", o.outlier_percentil_radar);
   v.field("use_w", o.use_w);
   v.field("radar_frame_ms", o.radar_frame_ms);
+  v.field("clone_timing", o.clone_timing);
   v.field("estimate_extrinsics", o.estimate_extrinsics);
   v.field("estimate_time_offset", o.estimate_time_offset);
   v.field("altimeter_update", o.altimeter_update);
@@ -278,14 +281,22 @@ void EkfRio::addImu(const ImuSample& raw) {
         s.gyro_sum += imu.gyro_b;
         ++s.gyro_count;
       }
-    // Clones at their scan times inside this IMU interval, then the rest of the interval.
+    // Clones at their scan times inside this IMU interval, then the rest of the interval; or, as
+    // the published node (iterate(): |t_filter - trigger - frame / 2| < dt), at this sample.
+    const bool at_sample = options_.clone_timing == "imu_sample";
+    const Timestamp dt_sample = last_imu_ ? imu.t - last_imu_->t : 0;
     for (PendingScan& s : pending_) {
-      if (s.cloned || s.t_clone > imu.t) continue;
-      if (s.t_clone > t_filter_) propagate(imu, s.t_clone);
+      if (s.cloned || (at_sample ? s.t_clone - dt_sample >= imu.t : s.t_clone > imu.t)) continue;
+      if (at_sample) {
+        propagate(imu, imu.t);
+      } else if (s.t_clone > t_filter_) {
+        propagate(imu, s.t_clone);
+      }
       takeClone(s, imu.accel_b - b_a_, imu.gyro_b - b_g_);
-      if (s.t_clone < t_filter_) {
+      if (s.t_clone + (at_sample ? dt_sample : 0) < t_filter_) {
         // The scan came after its own time (negative time offset): clone now and let the
         // measurement extrapolate back with omega and the acceleration, as the time offset does.
+        // (A clone up to a sample early or late is the published node's own timing.)
         s.clone_lag_s = toSeconds(s.t_clone - t_filter_);
         stats_.count("ekf_rio/late_clone");
       }

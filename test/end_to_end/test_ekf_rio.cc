@@ -58,6 +58,36 @@ TEST(EkfRioConfig, PublishedConfigIsExactlyTheDefaults) {
   EXPECT_GT(keys, 50u);
 }
 
+// The published ROS node, replaying this bag, pairs each scan with the newest trigger whose clone
+// precedes the scan's arrival: the next trigger, one frame (97.68 ms) late. Paired that way, and
+// with the clone taken at an IMU sample as that node takes it, ekf-rio must end where the published
+// EKF-RIO ends: 0.142 m (2D) / 0.187 m (3D) / 1.7 deg (issue 4: within 0.05 m in 2D).
+TEST(EkfRioSharedBag, PairedAsPublishedEndsWhereThePublishedFilterDoes) {
+  MRIO_SKIP_WITHOUT(test::demoBag());
+  const test::TempDir tmp("mrio_test_ekf_rio_published_" + std::to_string(::getpid()));
+  RunRequest req;
+  req.bag = test::demoBag();
+  std::ifstream config_file(test::sourceFile("config/ti_mmwave_demo.yaml"));
+  std::string config((std::istreambuf_iterator<char>(config_file)), {});
+  const std::string field = "    doppler_field: velocity\n";
+  ASSERT_NE(config.find(field), std::string::npos);
+  config.insert(config.find(field) + field.size(), "    time_offset_s: 0.09768\n");
+  req.config = loadRunConfigFromString(config, "ti_mmwave_demo.yaml paired as published");
+  req.config.estimator = "ekf-rio";
+  req.out_dir = tmp.path().string();
+  const RunResult r = runBag(req);
+  ASSERT_TRUE(r.ok) << r.error;
+  const ClosedLoopError e = closedLoop(readTum(r.trajectory_path));
+  std::cout << "ekf-rio paired as published: end error 2D " << e.error_2d << " m, 3D " << e.error_3d
+            << " m, yaw " << e.yaw_error_deg << " deg\n";
+  // Measured 0.156 m / 0.179 m / -1.64 deg (RANSAC seeds 1-8: 0.145-0.170 m on seven, 0.364 m on
+  // one). Cloning exactly at trigger + frame / 2 instead (clone_timing: exact) ends 0.211 m off,
+  // outside the band.
+  EXPECT_NEAR(e.error_2d, 0.142, 0.05);
+  EXPECT_LT(e.error_3d, 0.30);
+  EXPECT_NEAR(std::abs(e.yaw_error_deg), 1.7, 0.4);
+}
+
 // The shared handheld recording (closed loop of ~24 m, no ground truth).
 TEST(EkfRioSharedBag, ClosesTheLoopWithinTheMeasuredBand) {
   MRIO_SKIP_WITHOUT(test::demoBag());
@@ -73,10 +103,10 @@ TEST(EkfRioSharedBag, ClosesTheLoopWithinTheMeasuredBand) {
   std::cout << "ekf-rio closed loop: path " << e.path_length << " m, end error 2D " << e.error_2d << " m, 3D "
             << e.error_3d << " m, yaw " << e.yaw_error_deg << " deg\n";
   EXPECT_NEAR(e.path_length, 23.8, 1.0);
-  // Measured 0.062 m (0.038-0.076 m over RANSAC seeds 1-12) with the published defaults of rio
-  // 9d57b3c; the published EKF-RIO ends 0.142 m off, mostly because its ROS node pairs each scan
-  // with the next trigger on this bag (see README). 0.12 m leaves room for seeds and floating
-  // point while a frame, sign or clone-timing error ends metres off.
+  // Measured 0.071 m (0.042-0.084 m over RANSAC seeds 1-8) with the published defaults of rio
+  // 9d57b3c; the published EKF-RIO ends 0.142 m off, because its ROS node pairs each scan with the
+  // next trigger on this bag (PairedAsPublished... below). 0.12 m leaves room for seeds and
+  // floating point while a frame or sign error ends metres off.
   EXPECT_LT(e.error_2d, 0.12);
   // The vertical drift is the radar's own vertical velocity (dead-reckoning ends 1.32 m, mrio-ekf
   // 1.35 m off in 3D; ekf-rio 1.36 m without the barometer). With the barometer at the published
@@ -84,7 +114,7 @@ TEST(EkfRioSharedBag, ClosesTheLoopWithinTheMeasuredBand) {
   // over seeds 1-12): 1.15 m is above that spread and below the 1.36 m a dropped barometer gives.
   // The published EKF-RIO ends 0.187 m off: see README for what is not closed.
   EXPECT_LT(e.error_3d, 1.15);
-  // Measured -3.0 deg; -1.6 deg with the published TI launch file's gyro bias offset
+  // Measured -3.0 deg; -1.57 deg with the published TI launch file's gyro bias offset
   // (b_0_w_z_deg -0.05), against the published 1.7 deg.
   EXPECT_LT(std::abs(e.yaw_error_deg), 4.0);
   // Every barometer reading after the initial period is an update (51 Hz from ~11 s to ~40 s).

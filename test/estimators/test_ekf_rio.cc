@@ -630,6 +630,9 @@ TEST(EkfRio, RejectsInvalidOptionsAndRadarIds) {
   o = EkfRioOptions();
   o.noise_psd_b_alt = -1.0;
   EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
+  o = EkfRioOptions();
+  o.clone_timing = "nearest";
+  EXPECT_THROW(EkfRio(o, rig), std::invalid_argument);
   EXPECT_THROW(EkfRio(EkfRioOptions(), Rig()), std::invalid_argument);
   EkfRio est(EkfRioOptions(), rig);
   RadarScan s;

@@ -48,7 +48,11 @@ struct EkfRioOptions {
   double outlier_percentil_radar = 0.05;  ///< chi-square gate at its (1 - p) quantile; <= 0.001 off
   bool use_w = true;                      ///< lever arm omega x l_br in the measurement
   double radar_frame_ms = 18.5;           ///< radar frame length: the clone is at stamp + half of it
-  bool estimate_extrinsics = true;        ///< online extrinsic calibration (EKF-RIO)
+  /// When the clone is taken: "imu_sample", as the published node, at the first IMU sample less
+  /// than one sample interval before stamp + frame / 2 (so up to one interval early); "exact",
+  /// propagated to that time.
+  std::string clone_timing = "imu_sample";
+  bool estimate_extrinsics = true;  ///< online extrinsic calibration (EKF-RIO)
   /// Online temporal calibration: the Kim et al. extension (EKF-RIO-TC use_temp_calib), off in
   /// the Doer & Trommer filter the comparison reproduces.
   bool estimate_time_offset = false;
