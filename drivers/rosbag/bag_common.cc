@@ -7,11 +7,11 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
+
+#include "bag_validate.h"
 
 namespace mrio::detail {
 namespace {
@@ -35,58 +35,6 @@ std::uint32_t readU32(const std::uint8_t* p) {
   // ROS serialization is little-endian.
   return static_cast<std::uint32_t>(p[0]) | static_cast<std::uint32_t>(p[1]) << 8 |
          static_cast<std::uint32_t>(p[2]) << 16 | static_cast<std::uint32_t>(p[3]) << 24;
-}
-
-// Why rosbag could not open `path`, from the file's own first record (ROS bag format 2.0: the magic
-// line, then the bag header record whose index_pos is written when the recording closes); "" when
-// nothing stands out. Interrupted recordings are the common case on robots, and have a remedy.
-std::string diagnoseUnopenableBag(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string magic(13, '\0');
-  in.read(magic.data(), 13);
-  magic.resize(static_cast<std::size_t>(in.gcount()));
-  if (magic.rfind("SQLite format", 0) == 0)
-    return "it is an SQLite file (a ROS 2 .db3 bag?); MRIO reads ROS 1 bags";
-  if (magic.rfind("\x89MCAP", 0) == 0) return "it is an MCAP file (ROS 2?); MRIO reads ROS 1 bags";
-  if (magic != "#ROSBAG V2.0\n") return "it does not start with the ROS 1 bag line '#ROSBAG V2.0'";
-  std::uint8_t len_bytes[4];
-  in.read(reinterpret_cast<char*>(len_bytes), 4);
-  const std::uint32_t header_len = readU32(len_bytes);
-  if (!in || header_len > 4096) return "its bag header record is damaged";
-  std::vector<std::uint8_t> header(header_len);
-  in.read(reinterpret_cast<char*>(header.data()), header_len);
-  if (!in) return "it ends inside its bag header record";
-  std::optional<std::uint64_t> index_pos;
-  for (std::size_t at = 0; at + 4 <= header.size();) {
-    const std::uint32_t field_len = readU32(header.data() + at);
-    at += 4;
-    if (field_len > header.size() - at) break;
-    const std::string field(reinterpret_cast<const char*>(header.data() + at), field_len);
-    at += field_len;
-    if (field.size() == 10 + 8 && field.rfind("index_pos=", 0) == 0) {
-      std::uint64_t v = 0;
-      for (int k = 7; k >= 0; --k)
-        v = v << 8 | static_cast<std::uint8_t>(field[10 + static_cast<std::size_t>(k)]);
-      index_pos = v;
-    }
-  }
-  if (!index_pos) return "its bag header record has no index position";
-  const std::string remedy = fmt::format(
-      "`rosbag reindex {}` recovers the messages up to the cut (it keeps the original as .orig.bag)", path);
-  if (*index_pos == 0) {
-    return "its index was never written: the recording did not end cleanly (rosbag record killed, or "
-           "power lost); " +
-           remedy;
-  }
-  std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  if (!ec && *index_pos >= size) {
-    return fmt::format(
-        "the file ends at byte {}, before its index at byte {}: it was cut short (an "
-        "interrupted recording or copy, or a full disk); {}",
-        size, *index_pos, remedy);
-  }
-  return "";
 }
 
 }  // namespace
@@ -116,6 +64,10 @@ BagPtr openBagForReading(const std::string& path) {
   if (std::filesystem::is_directory(path, ec)) {
     throw std::runtime_error(fmt::format("bag {}: is a directory, not a ROS 1 bag", path));
   }
+  // rosbag reads past its buffers on a damaged file: what it cannot open cleanly is refused first.
+  if (const std::string why = diagnoseUnopenableBag(path); !why.empty())
+    throw std::runtime_error(fmt::format("bag {}: cannot open as a ROS 1 bag: {}", path, why));
+  validateBagStructure(path);
   BagPtr bag;
   std::string error;
   {
@@ -127,11 +79,8 @@ BagPtr openBagForReading(const std::string& path) {
       error = e.what();
     }
   }  // a failed bag is destroyed below, outside the lock its deleter takes
-  if (!error.empty()) {
-    const std::string why = diagnoseUnopenableBag(path);
-    throw std::runtime_error(
-        fmt::format("bag {}: cannot open as a ROS 1 bag: {}{}", path, error, why.empty() ? "" : "; " + why));
-  }
+  if (!error.empty())
+    throw std::runtime_error(fmt::format("bag {}: cannot open as a ROS 1 bag: {}", path, error));
   return bag;
 }
 

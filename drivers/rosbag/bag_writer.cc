@@ -90,7 +90,7 @@ struct BagWriter::Impl {
   }
 };
 
-BagWriter::BagWriter(const std::string& path) : impl_(std::make_unique<Impl>()) {
+BagWriter::BagWriter(const std::string& path, BagCompression compression) : impl_(std::make_unique<Impl>()) {
   impl_->path = path;
   std::string error;
   {
@@ -98,6 +98,9 @@ BagWriter::BagWriter(const std::string& path) : impl_(std::make_unique<Impl>()) 
     impl_->bag.reset(new rosbag::Bag());  // NOLINT: BagPtr's deleter takes the lock
     try {
       impl_->bag->open(path, rosbag::bagmode::Write);
+      if (compression != BagCompression::kNone)
+        impl_->bag->setCompression(compression == BagCompression::kLz4 ? rosbag::compression::LZ4
+                                                                       : rosbag::compression::BZ2);
     } catch (const ros::Exception& e) {
       error = e.what();
     }

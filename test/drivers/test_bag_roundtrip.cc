@@ -12,9 +12,11 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iostream>
 #include <iterator>
 #include <limits>
 #include <random>
+#include <set>
 
 #include "common/temp_dir.h"
 #include "mrio/drivers/bag_reader.h"
@@ -1006,6 +1008,62 @@ TEST(BagInventory, TransformsOnlyOnTfAreAFallbackAssumedStatic) {
                     HasSubstr("base_link, imu_link"), HasSubstr("body_frame:")));
   EXPECT_THAT(unlinkedFrameHint(inv, "base_link", "camera"), HasSubstr("frame 'camera' appears nowhere"));
 }
+
+// rosbag_storage trusts every length and offset in a bag file and reads past its buffers on a
+// damaged one (a bus error). Bytes overwritten anywhere, in plain or compressed chunks, must give an
+// error or, where only a payload is hit, messages; never a crash (the sanitizer build checks every
+// read).
+class DamagedBag : public ::testing::TestWithParam<BagCompression> {};
+
+TEST_P(DamagedBag, BytesOverwrittenAnywhereGiveAnErrorNotACrash) {
+  TempDir dir;
+  const std::string clean = dir.file("clean.bag");
+  {
+    BagWriter w(clean, GetParam());
+    for (int i = 0; i < 400; ++i) {
+      const double t = 1.0 + 0.005 * i;
+      w.writeImu("/imu", "imu", imuAt(sec(t)), i);
+      if (i % 20 == 0) w.writeCloud("/radar", "radar", sec(t + 0.001), makePoints(6, i), {}, i / 20);
+    }
+  }
+  std::ifstream in(clean, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  std::mt19937 rng(7);
+  int refused = 0, read = 0;
+  for (int k = 0; k < 400; ++k) {
+    std::string damaged = bytes;
+    for (int e = 0; e <= k % 4; ++e) {
+      const std::size_t at = std::uniform_int_distribution<std::size_t>(0, damaged.size() - 4)(rng);
+      for (std::size_t b = 0; b < 4; ++b) damaged[at + b] = static_cast<char>(rng() & 0xff);
+    }
+    const std::string path = dir.file("damaged.bag");
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << damaged;
+    try {
+      (void)readAll(path, imuAndRadar());
+      ++read;
+    } catch (const std::runtime_error& e) {
+      ++refused;
+      EXPECT_THAT(e.what(), HasSubstr(path));
+    }
+  }
+  std::cout << "damaged bags: " << refused << " refused, " << read << " read\n";
+  EXPECT_GT(refused, 0);
+  // Uncompressed, most bytes are payload, and those bags still read; compressed, nearly any damage
+  // breaks the chunk.
+  if (GetParam() == BagCompression::kNone) {
+    EXPECT_GT(read, 0);
+  }
+  // The undamaged bag reads whole: the check refuses nothing that rosbag writes.
+  EXPECT_EQ(only<ImuSample>(readAll(clean, imuAndRadar())).size(), 400u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Compression, DamagedBag,
+                         ::testing::Values(BagCompression::kNone, BagCompression::kLz4, BagCompression::kBz2),
+                         [](const ::testing::TestParamInfo<BagCompression>& info) {
+                           return std::string(info.param == BagCompression::kNone  ? "None"
+                                              : info.param == BagCompression::kLz4 ? "Lz4"
+                                                                                   : "Bz2");
+                         });
 
 }  // namespace
 }  // namespace mrio

@@ -6,7 +6,7 @@ find_path(MRIO_CLASS_LOADER_INCLUDE_DIR class_loader/class_loader.hpp PATH_SUFFI
 find_path(MRIO_RCPPUTILS_INCLUDE_DIR rcpputils/filesystem_helper.hpp PATH_SUFFIXES rcpputils)
 find_path(MRIO_RCUTILS_INCLUDE_DIR rcutils/types.h PATH_SUFFIXES rcutils)
 find_path(MRIO_AMENT_INCLUDE_DIR ament_index_cpp/get_package_prefix.hpp PATH_SUFFIXES ament_index_cpp)
-set(_mrio_ros_libs rosbag_storage roscpp_serialization rostime cpp_common console_bridge roslz4 class_loader)
+set(_mrio_ros_libs rosbag_storage roscpp_serialization rostime cpp_common console_bridge roslz4 bz2 class_loader)
 set(_mrio_ros_paths)
 foreach(lib IN LISTS _mrio_ros_libs)
   find_library(MRIO_ROS_LIB_${lib} ${lib})

@@ -18,9 +18,13 @@ struct CloudLayout {
   bool big_endian = false;        ///< write is_bigendian=true and big-endian floats
 };
 
+/// Chunk compression, as `rosbag record --lz4 / --bz2` writes it.
+enum class BagCompression { kNone, kLz4, kBz2 };
+
 class BagWriter {
  public:
-  explicit BagWriter(const std::string& path);  ///< throws naming the file
+  explicit BagWriter(const std::string& path,
+                     BagCompression compression = BagCompression::kNone);  ///< throws naming the file
   ~BagWriter();
   BagWriter(const BagWriter&) = delete;
   BagWriter& operator=(const BagWriter&) = delete;
