@@ -1,3 +1,7 @@
+# The TI mmWave demos' UART stream (no middleware).
+mrio_add_library(mrio_uart INCLUDE include SOURCES uart/*.cc)
+target_link_libraries(mrio_uart PUBLIC mrio_core)
+
 # ROS 1 bags (no master needed). ROS lives only here.
 mrio_add_library(mrio_drivers INCLUDE include SOURCES rosbag/*.cc)
 target_link_libraries(mrio_drivers PUBLIC mrio_core PRIVATE mrio_ros::rosbag fmt::fmt)

@@ -19,7 +19,7 @@ endfunction()
 
 mrio_add_test_suite(test_core core mrio_core mrio_config)
 mrio_add_test_suite(test_estimators estimators mrio_estimators mrio_factory mrio_mapping)
-mrio_add_test_suite(test_drivers drivers mrio_drivers mrio_ros::rosbag)
+mrio_add_test_suite(test_drivers drivers mrio_drivers mrio_uart mrio_ros::rosbag)
 mrio_add_test_suite(test_end_to_end end_to_end mrio_pipeline mrio_sim)
 add_subdirectory(fuzz)
 mrio_add_test_suite(test_sim sim mrio_sim mrio_drivers mrio_ros::rosbag)
@@ -61,4 +61,12 @@ if(TARGET mrio_node)
   add_test(NAME LiveNode.mrio-batch.IsRefused
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ros/test_live_node.sh $<TARGET_FILE:mrio> $<TARGET_FILE:mrio_node> mrio-batch)
   set_tests_properties(LiveNode.mrio-batch.IsRefused PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE)
+endif()
+
+# `mrio uart` on the real IWR6843 capture (where the shared folder is there): every frame found.
+if(EXISTS ${MRIO_SHARED_DIR}/data/uart/iwr6843_area_scanner_capture.bin)
+  add_test(NAME Uart.SummarisesTheRealCapture
+    COMMAND $<TARGET_FILE:mrio> uart ${MRIO_SHARED_DIR}/data/uart/iwr6843_area_scanner_capture.bin)
+  set_tests_properties(Uart.SummarisesTheRealCapture PROPERTIES
+    PASS_REGULAR_EXPRESSION "331 frames \\(1 \\.\\. 331, 0 gaps.*damaged frames 0")
 endif()

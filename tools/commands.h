@@ -9,4 +9,5 @@ void registerBenchCommand(CLI::App& app);
 void registerCompareCommand(CLI::App& app);
 void registerDemoCommand(CLI::App& app);
 void registerSimCommand(CLI::App& app);
+void registerUartCommand(CLI::App& app);
 }  // namespace mrio

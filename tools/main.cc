@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   mrio::registerBenchCommand(app);
   mrio::registerCompareCommand(app);
   mrio::registerDemoCommand(app);
+  mrio::registerUartCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

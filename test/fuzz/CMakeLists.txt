@@ -1,5 +1,6 @@
 # Fuzz targets for the parsers: PointCloud2 decoding, TUM trajectories (and the metrics on them), run
-# configurations (and the estimator a valid one creates), simulator truth sidecars.
+# configurations (and the estimator a valid one creates), simulator truth sidecars, the TI mmWave
+# UART stream.
 #  - clang: libFuzzer binaries (cmake -DCMAKE_CXX_COMPILER=clang++), run e.g.
 #      ./fuzz_tum_eval -max_total_time=60 CORPUS_COPY/   (libFuzzer adds its finds to that folder)
 #  - otherwise: linked with fuzz_driver.cc and run as tests (Fuzz.*) on a fixed seed, under the
@@ -34,3 +35,9 @@ mrio_add_fuzz_target(fuzz_sim_sidecar RUNS 50000 SOURCES fuzz_sim_sidecar.cc LIB
 mrio_add_fuzz_target(fuzz_run_config RUNS 10000 SOURCES fuzz_run_config.cc LIBS mrio_pipeline
   CORPUS ${_corpus}/config ${CMAKE_SOURCE_DIR}/config/ti_mmwave_demo.yaml
   ${CMAKE_SOURCE_DIR}/config/ekf_rio_published.yaml)
+# Seeded with the real IWR6843 capture where the shared folder is there.
+set(_uart_capture ${MRIO_SHARED_DIR}/data/uart/iwr6843_area_scanner_capture.bin)
+if(NOT EXISTS ${_uart_capture})
+  set(_uart_capture)
+endif()
+mrio_add_fuzz_target(fuzz_ti_uart RUNS 5000 SOURCES fuzz_ti_uart.cc LIBS mrio_uart CORPUS ${_uart_capture})
