@@ -1,6 +1,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
-set(MRIO_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Shared data folder (paper, real recordings)")
+# The shared data folder: $MRIO_SHARED_DIR when set (as the tests read it), else ../shared.
+if(NOT "$ENV{MRIO_SHARED_DIR}" STREQUAL "")
+  set(_mrio_shared_default "$ENV{MRIO_SHARED_DIR}")
+else()
+  set(_mrio_shared_default "${CMAKE_SOURCE_DIR}/../shared")
+endif()
+set(MRIO_SHARED_DIR "${_mrio_shared_default}" CACHE PATH "Shared data folder (paper, real recordings)")
 
 # One test binary per architectural room; sources are globbed so each room owns its folder.
 function(mrio_add_test_suite name folder)
