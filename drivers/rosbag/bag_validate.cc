@@ -269,28 +269,18 @@ std::string diagnoseUnopenableBag(const std::string& path) {
     return "it is an SQLite file (a ROS 2 .db3 bag?); MRIO reads ROS 1 bags";
   if (magic.rfind("\x89MCAP", 0) == 0) return "it is an MCAP file (ROS 2?); MRIO reads ROS 1 bags";
   if (magic != kMagic) return "it does not start with the ROS 1 bag line '#ROSBAG V2.0'";
-  std::uint8_t len_bytes[4];
-  in.read(reinterpret_cast<char*>(len_bytes), 4);
-  const auto header_len = static_cast<std::uint32_t>(little(reinterpret_cast<const char*>(len_bytes), 4));
+  char len_bytes[4];
+  in.read(len_bytes, 4);
+  const auto header_len = static_cast<std::uint32_t>(little(len_bytes, 4));
   if (!in || header_len > 4096) return "its bag header record is damaged";
-  std::vector<std::uint8_t> header(header_len);
-  in.read(reinterpret_cast<char*>(header.data()), header_len);
+  std::string header(header_len, '\0');
+  in.read(header.data(), header_len);
   if (!in) return "it ends inside its bag header record";
+  const std::optional<Fields> fields = parseFields(header.data(), header_len);
+  if (!fields) return "its bag header record is damaged";
   std::optional<std::uint64_t> index_pos;
-  for (std::size_t at = 0; at + 4 <= header.size();) {
-    const auto field_len =
-        static_cast<std::uint32_t>(little(reinterpret_cast<const char*>(header.data()) + at, 4));
-    at += 4;
-    if (field_len > header.size() - at) break;
-    const std::string field(reinterpret_cast<const char*>(header.data() + at), field_len);
-    at += field_len;
-    if (field.size() == 10 + 8 && field.rfind("index_pos=", 0) == 0) {
-      std::uint64_t v = 0;
-      for (int k = 7; k >= 0; --k)
-        v = v << 8 | static_cast<std::uint8_t>(field[10 + static_cast<std::size_t>(k)]);
-      index_pos = v;
-    }
-  }
+  if (const auto it = fields->find("index_pos"); it != fields->end() && it->second.size() == 8)
+    index_pos = little(it->second.data(), 8);
   if (!index_pos) return "its bag header record has no index position";
   const std::string remedy = fmt::format(
       "`rosbag reindex {}` recovers the messages up to the cut (it keeps the original as .orig.bag)", path);

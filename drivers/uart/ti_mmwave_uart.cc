@@ -88,9 +88,7 @@ void TiMmwaveUartParser::feed(const std::uint8_t* data, std::size_t size) {
 
 void TiMmwaveUartParser::consume(std::size_t n) { head_ += n; }
 
-bool TiMmwaveUartParser::next(TiUartFrame* frame) { return tryParse(frame); }
-
-bool TiMmwaveUartParser::tryParse(TiUartFrame* frame) {
+bool TiMmwaveUartParser::next(TiUartFrame* frame) {
   while (true) {
     const std::uint8_t* begin = buffer_.data() + head_;
     const std::uint8_t* end = buffer_.data() + buffer_.size();

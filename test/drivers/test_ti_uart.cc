@@ -32,6 +32,11 @@ std::vector<TiUartFrame> parseAll(TiMmwaveUartParser& parser) {
   return out;
 }
 
+std::vector<TiUartFrame> feedAndParse(TiMmwaveUartParser& parser, const Bytes& bytes) {
+  parser.feed(bytes.data(), bytes.size());
+  return parseAll(parser);
+}
+
 void put32(Bytes& b, std::uint32_t v) {
   for (int k = 0; k < 4; ++k) b.push_back(static_cast<std::uint8_t>(v >> (8 * k)));
 }
@@ -73,8 +78,7 @@ TEST(TiUart, RealCaptureParsesEveryFrame) {
   MRIO_SKIP_WITHOUT(capturePath());
   const Bytes bytes = readBytes(capturePath());
   TiMmwaveUartParser parser;
-  parser.feed(bytes.data(), bytes.size());
-  const std::vector<TiUartFrame> frames = parseAll(parser);
+  const std::vector<TiUartFrame> frames = feedAndParse(parser, bytes);
   // The capture holds 331 contiguous frames (shared README); every byte belongs to one.
   ASSERT_EQ(frames.size(), 331u);
   EXPECT_EQ(parser.stats().bytes_skipped, 0u);
@@ -122,8 +126,7 @@ TEST(TiUart, AnyChunkingGivesTheSameFrames) {
   MRIO_SKIP_WITHOUT(capturePath());
   const Bytes bytes = readBytes(capturePath());
   TiMmwaveUartParser whole;
-  whole.feed(bytes.data(), bytes.size());
-  const std::vector<TiUartFrame> expected = parseAll(whole);
+  const std::vector<TiUartFrame> expected = feedAndParse(whole, bytes);
   TiMmwaveUartParser chunked;
   std::mt19937 rng(3);
   std::vector<TiUartFrame> got;
@@ -147,8 +150,7 @@ TEST(TiUart, ResynchronisesAfterGarbageAndADamagedFrame) {
   MRIO_SKIP_WITHOUT(capturePath());
   Bytes bytes = readBytes(capturePath());
   TiMmwaveUartParser clean;
-  clean.feed(bytes.data(), bytes.size());
-  const std::vector<TiUartFrame> expected = parseAll(clean);
+  const std::vector<TiUartFrame> expected = feedAndParse(clean, bytes);
   // Line noise before the first frame (a port opened mid-stream), and frame 10's packet length
   // overwritten.
   Bytes noisy(123, 0x5a);
@@ -162,8 +164,7 @@ TEST(TiUart, ResynchronisesAfterGarbageAndADamagedFrame) {
   const std::uint32_t bogus = 50000;
   std::memcpy(noisy.data() + start + 12, &bogus, 4);
   TiMmwaveUartParser parser;
-  parser.feed(noisy.data(), noisy.size());
-  const std::vector<TiUartFrame> got = parseAll(parser);
+  const std::vector<TiUartFrame> got = feedAndParse(parser, noisy);
   ASSERT_EQ(got.size(), expected.size() - 1);
   EXPECT_EQ(got[8].frame_number, 9u);
   EXPECT_EQ(got[9].frame_number, 11u);  // 10 is lost, 11 on are found again
@@ -195,8 +196,7 @@ TEST(TiUart, OutOfBoxDemoFramesAreCartesianInTheSensorsAxes) {
   const Bytes second = outOfBoxFrame(8, {}, {});
   two.insert(two.end(), second.begin(), second.end());
   TiMmwaveUartParser parser;
-  parser.feed(two.data(), two.size());
-  const std::vector<TiUartFrame> frames = parseAll(parser);
+  const std::vector<TiUartFrame> frames = feedAndParse(parser, two);
   ASSERT_EQ(frames.size(), 2u);
   const TiUartFrame& f = frames[0];
   EXPECT_EQ(f.header_bytes, 40u);
@@ -213,8 +213,7 @@ TEST(TiUart, OutOfBoxDemoFramesAreCartesianInTheSensorsAxes) {
   TiUartOptions o;
   o.point_format = "spherical";
   TiMmwaveUartParser spherical(o);
-  spherical.feed(frame.data(), frame.size());
-  const std::vector<TiUartFrame> s = parseAll(spherical);
+  const std::vector<TiUartFrame> s = feedAndParse(spherical, frame);
   ASSERT_EQ(s.size(), 1u);
   EXPECT_NEAR(s[0].points[0].p_r.norm(), 1.0, 1e-6);  // range 1 m
   // Azimuth +2 rad is towards the sensor's +x (right): MRIO's y is negative.

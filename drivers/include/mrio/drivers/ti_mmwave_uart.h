@@ -55,7 +55,6 @@ class TiMmwaveUartParser {
   const TiUartStats& stats() const { return stats_; }
 
  private:
-  bool tryParse(TiUartFrame* frame);
   void consume(std::size_t n);
   TiUartOptions options_;
   std::vector<std::uint8_t> buffer_;
