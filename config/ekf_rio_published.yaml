@@ -24,6 +24,8 @@
 estimator: ekf-rio
 estimators:
   ekf_rio:
+    published_defaults: ekf_rio         # [M] these values (auto, a run config's default: x-RIO's,
+                                        #     config/x_rio_published.yaml, on more than one radar)
     radar:                              # radar ego-velocity front end, per radar scan
       min_dist: 0.25                    # [D] min_dist [m]
       max_dist: 100.0                   # [D] max_dist [m]
@@ -32,6 +34,7 @@ estimators:
       elevation_thresh_deg: 60.0        # [D] elevation_thresh_deg
       filter_min_z: -3.0                # [D] filter_min_z [m]: radar-frame z must exceed it
       filter_max_z: 3.0                 # [D] filter_max_z [m]: and be below this
+      filter_z_level: false             # [R] that z is the radar frame's (ekf_rio passes no C_stab_r)
       doppler_correction_factor: 1.0    # [D] radar_velocity_correction_factor
       thresh_zero_velocity: 0.05        # [D] thresh_zero_velocity [m/s]
       allowed_outlier_percentage: 0.25  # [D] allowed_outlier_percentage: zero velocity when the
@@ -41,6 +44,7 @@ estimators:
                                                   #     is added to each axis' variance
       max_sigma: [0.2, 0.2, 0.2]                  # [D] max_sigma_{y,x,z} [m/s]: [R] a least-squares
                                                   #     sigma (before the offset) not below it: rejected
+      use_diagonal_noise: true          # [D] ekf_rio_ros.cpp takes reve's per-axis sigmas, so R is diagonal
       max_r_cond: 1000.0                # [D] max_r_cond (= the 1e3 [R] hard-codes for H^T H)
       use_ransac: true                  # [D] use_ransac
       outlier_prob: 0.4                 # [D] outlier_prob
@@ -61,6 +65,7 @@ estimators:
       accel_shift_max: 0.0              # off: no creep test (mrio-ekf's 0.04 m/s^2), as published
       accel_shift_hold_s: 2.0
     outlier_percentil_radar: 0.05       # [D] chi-square(3) gate at the 95 % quantile (<= 0.001: off)
+    outlier_percentil_radar_slow_divisor: 1.0  # [D] the same gate at |v_r| <= 0.05 m/s (x_rio: 100)
     use_w: true                         # [D] use_w: lever arm omega x l_br in the measurement
     radar_frame_ms: 18.5                # [C] radar_frame_ms: clone at trigger + half the frame
     clone_timing: imu_sample            # [D] ekf_rio_ros.cpp iterate(): the clone is taken at the

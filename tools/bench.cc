@@ -29,7 +29,7 @@ Measured measure(const std::string& name, const RunConfig& config, const Rig& ri
   m.name = name;
   std::vector<double> times;
   for (int r = 0; r < repeat; ++r) {
-    auto est = createEstimator(name, config.estimators, rig);
+    auto est = createEstimator(name, estimatorSettingsFor(config, rig), rig);
     Trajectory traj;
     std::int64_t scans = 0;
     const auto t0 = std::chrono::steady_clock::now();

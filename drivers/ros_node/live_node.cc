@@ -37,7 +37,7 @@ geometry_msgs::Quaternion toMsg(const Eigen::Quaterniond& q) {
 }  // namespace
 
 LiveNode::LiveNode(ros::NodeHandle& nh, const LiveNodeOptions& options) : nh_(nh), options_(options) {
-  config_ = options_.config_path.empty() ? RunConfig{} : loadRunConfig(options_.config_path);
+  if (!options_.config_path.empty()) config_ = loadRunConfig(options_.config_path);
   if (!options_.estimator.empty()) config_.estimator = options_.estimator;
   if (const std::string e = validate(config_.estimators); !e.empty())
     throw std::runtime_error(config_.source + ": " + e);
@@ -174,7 +174,7 @@ void LiveNode::resolve() {
   pressure_topic_ = run_->input.pressure_topic;
   for (std::size_t i = 0; i < run_->input.radars.size(); ++i)
     radar_ids_[run_->input.radars[i].topic] = static_cast<int>(i);
-  estimator_ = createEstimator(config_.estimator, config_.estimators, run_->rig);
+  estimator_ = createEstimator(config_.estimator, estimatorSettingsFor(config_, run_->rig), run_->rig);
   merger_ = std::make_unique<LiveMerger>(
       1 + static_cast<int>(radar_ids_.size()) + (pressure_topic_.empty() ? 0 : 1), options_.max_delay_s,
       std::max(10.0, 2.0 * options_.max_delay_s));

@@ -30,8 +30,12 @@ double chi2Quantile3(double p) {
 std::string EkfRioOptions::validate() const {
   for (const std::string& e : {radar.validate(), standstill.validate()})
     if (!e.empty()) return e;
+  if (published_defaults != "auto" && published_defaults != "ekf_rio" && published_defaults != "x_rio")
+    return "published_defaults must be auto, ekf_rio or x_rio";
   if (!(outlier_percentil_radar >= 0.0 && outlier_percentil_radar < 1.0))
     return "outlier_percentil_radar must be in [0, 1)";
+  if (!(outlier_percentil_radar_slow_divisor >= 1.0 && outlier_percentil_radar_slow_divisor < 1e6))
+    return "outlier_percentil_radar_slow_divisor must be in [1, 1e6)";
   if (!(radar_frame_ms >= 0.0 && radar_frame_ms < 1000.0)) return "radar_frame_ms must be in [0, 1000)";
   if (clone_timing != "imu_sample" && clone_timing != "exact")
     return "clone_timing must be imu_sample or exact";
@@ -54,9 +58,11 @@ std::string EkfRioOptions::validate() const {
 }
 
 void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
+  v.choice("published_defaults", o.published_defaults, {"auto", "ekf_rio", "x_rio"});
   v.section("radar", [&](OptionsVisitor& s) { visitOptions(s, o.radar); });
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.field("outlier_percentil_radar", o.outlier_percentil_radar);
+  v.field("outlier_percentil_radar_slow_divisor", o.outlier_percentil_radar_slow_divisor);
   v.field("use_w", o.use_w);
   v.field("radar_frame_ms", o.radar_frame_ms);
   v.field("clone_timing", o.clone_timing);
@@ -93,6 +99,39 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
   v.field("max_imu_gap_s", o.max_imu_gap_s);
 }
 
+EkfRioOptions xRioPublishedOptions() {
+  // x_rio/config/x_rio_demo_params.yaml (commit 753097b), the file x_rio_demo.launch loads;
+  // unlisted there: the dynamic-reconfigure defaults of x_rio/cfg/cfg_x_rio/x_rio.py.
+  EkfRioOptions o;
+  o.published_defaults = "x_rio";
+  o.radar.min_dist = 0.5;
+  o.radar.elevation_thresh_deg = 45.0;
+  o.radar.filter_min_z = -1.0;
+  o.radar.filter_max_z = 1.0;
+  o.radar.filter_z_level = true;
+  o.radar.sigma_offset = Eigen::Vector3d::Constant(0.05);
+  o.radar.max_sigma = Eigen::Vector3d::Constant(0.25);
+  o.radar.use_diagonal_noise = false;
+  o.radar.outlier_prob = 0.5;
+  o.radar.success_prob = 0.99999;
+  o.outlier_percentil_radar_slow_divisor = 100.0;
+  o.radar_frame_ms = 0.0;  // not in the params file; the cfg default 0: the clone at the trigger
+  o.altimeter_update = false;
+  o.sigma_roll_pitch_deg = 2.0;
+  o.sigma_b_a = 0.1;
+  o.sigma_l_b_r = Eigen::Vector3d::Constant(0.0151);
+  o.sigma_eul_b_r_deg = Eigen::Vector3d::Constant(0.15);
+  o.sigma_b_alt = 0.0;
+  o.noise_psd_b_w_deg = 0.000005;
+  o.noise_psd_b_alt = 0.00001;
+  return o;
+}
+
+std::string resolvePublishedDefaults(const std::string& choice, std::size_t n_radars) {
+  if (choice == "auto") return n_radars > 1 ? "x_rio" : "ekf_rio";
+  return choice;
+}
+
 EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
     : options_(validatedOptions(options, "ekf-rio options")),
       rig_(rig),
@@ -109,6 +148,14 @@ EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
   base_dim_ = kNav + kPerRadar * static_cast<int>(rig.radars.size());
   gate_chi2_ =
       options.outlier_percentil_radar > 0.001 ? chi2Quantile3(1.0 - options.outlier_percentil_radar) : 0.0;
+  gate_chi2_slow_ = gate_chi2_ > 0.0 ? chi2Quantile3(1.0 - options.outlier_percentil_radar /
+                                                               options.outlier_percentil_radar_slow_divisor)
+                                     : 0.0;
+  // (A run config resolves "auto" before the estimator is made: estimatorSettingsFor.)
+  if (options.published_defaults == "x_rio")
+    notes_.push_back("published defaults: x-RIO's, the multi-radar filter (x_rio_demo_params.yaml)");
+  else if (options.published_defaults == "ekf_rio")
+    notes_.push_back("published defaults: EKF-RIO's (ekf_rio_default.yaml)");
 }
 
 StandstillDetector::RadarVerdict EkfRio::radarVerdict(const RioRadarVelocity& est, int radar_id,
@@ -457,7 +504,9 @@ void EkfRio::processScan(PendingScan& s) {
   RioRadarVelocity est;
   {
     ScopedTimer t2(stats_, "ego_velocity");
-    est = frontends_[static_cast<std::size_t>(id)].estimate(s.scan, &stats_);
+    const RadarState& r = radars_[static_cast<std::size_t>(id)];
+    est = frontends_[static_cast<std::size_t>(id)].estimate(s.scan, &stats_,
+                                                            s.clone.q_wb.toRotationMatrix() * r.T_br.R());
   }
   stats_.count(std::string("ego_velocity/") + toString(est.status));
   standstill_.addRadar(s.scan.t, radarVerdict(est, id, s.scan.t));
@@ -481,7 +530,9 @@ void EkfRio::processScan(PendingScan& s) {
     H.block<3, 3>(0, r + 3) = J.d_phi;
     if (options_.estimate_time_offset && !s.static_at_clone) H.block<3, 1>(0, r + 6) = J.d_td;
     if (s.static_at_clone) stats_.count("ekf_rio/time_offset_frozen");
-    const bool accepted = update<3>(est.v_r - predicted, H, est.cov, gate_chi2_);
+    // x_rio: "adaptive threshold, very low on ZUPTs" (|v_r| <= 0.05 m/s).
+    const double gate = est.v_r.norm() > 0.05 ? gate_chi2_ : gate_chi2_slow_;
+    const bool accepted = update<3>(est.v_r - predicted, H, est.cov, gate);
     stats_.count(accepted ? "ekf_rio/radar_updates" : "ekf_rio/radar_gated");
   }
   removeClone(s.clone_index);

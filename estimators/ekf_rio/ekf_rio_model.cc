@@ -88,12 +88,14 @@ void visitOptions(OptionsVisitor& v, EkfRioRadarOptions& o) {
   v.field("elevation_thresh_deg", o.elevation_thresh_deg);
   v.field("filter_min_z", o.filter_min_z);
   v.field("filter_max_z", o.filter_max_z);
+  v.field("filter_z_level", o.filter_z_level);
   v.field("doppler_correction_factor", o.doppler_correction_factor);
   v.field("thresh_zero_velocity", o.thresh_zero_velocity);
   v.field("allowed_outlier_percentage", o.allowed_outlier_percentage);
   v.field("sigma_zero_velocity", o.sigma_zero_velocity);
   v.field("sigma_offset", o.sigma_offset);
   v.field("max_sigma", o.max_sigma);
+  v.field("use_diagonal_noise", o.use_diagonal_noise);
   v.field("max_r_cond", o.max_r_cond);
   v.field("use_ransac", o.use_ransac);
   v.field("outlier_prob", o.outlier_prob);
@@ -160,7 +162,8 @@ Rig radarFrameRig() {
 RioRadarFrontend::RioRadarFrontend(const EkfRioRadarOptions& options)
     : options_(options), solver_(solverOptions(options), radarFrameRig()) {}
 
-RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* stats) {
+RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* stats,
+                                            const Eigen::Matrix3d& R_level_r) {
   RioRadarVelocity out;
   gated_.t = scan.t;
   gated_.radar_id = 0;
@@ -171,14 +174,16 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
   // fail min_db for every point and leave the filter on the IMU alone).
   const bool gate_intensity = scan.has_intensity;
   if (!gate_intensity && stats && !scan.points.empty()) stats->count("ekf_rio/scans_without_intensity");
+  const bool level = options_.filter_z_level;
   for (const RadarPoint& p : scan.points) {
     if (!p.p_r.allFinite() || !std::isfinite(p.doppler)) continue;
     const double r = p.p_r.norm();
     const double az = std::atan2(p.p_r.y(), p.p_r.x());
     const double el = std::atan2(p.p_r.z(), std::hypot(p.p_r.x(), p.p_r.y()));
+    const double z = level ? R_level_r.row(2).dot(p.p_r) : p.p_r.z();
     if (r > options_.min_dist && r < options_.max_dist &&
         (!gate_intensity || p.intensity > options_.min_db) && std::abs(az) < az_max &&
-        std::abs(el) < el_max && p.p_r.z() > options_.filter_min_z && p.p_r.z() < options_.filter_max_z) {
+        std::abs(el) < el_max && z > options_.filter_min_z && z < options_.filter_max_z) {
       RadarPoint q = p;
       q.doppler *= options_.doppler_correction_factor;
       gated_.points.push_back(q);
@@ -227,7 +232,12 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
   out.status = RioRadarVelocity::Status::kOk;
   out.v_r = res.v_b;  // the solver's "body" is this radar's own frame
   out.sigma = sigma;
-  out.cov = sigma.cwiseAbs2().asDiagonal();
+  if (options_.use_diagonal_noise) {
+    out.cov = sigma.cwiseAbs2().asDiagonal();
+  } else {
+    out.cov = 0.5 * (res.cov + res.cov.transpose());
+    out.cov.diagonal() += options_.sigma_offset.cwiseAbs2();
+  }
   out.inliers_r = std::move(res.inliers_b);
   return out;
 }

@@ -15,6 +15,7 @@
 
 #include "common/shared_data.h"
 #include "common/temp_dir.h"
+#include "mrio/config/yaml_reader.h"
 #include "mrio/core/options_visitor.h"
 #include "mrio/core/trajectory.h"
 #include "mrio/core/trajectory_metrics.h"
@@ -33,16 +34,22 @@ std::string echo(EkfRioOptions o) {
   return v.str();
 }
 
-// config/ekf_rio_published.yaml documents every option with its source: loading it through the
-// strict run-config loader must give the struct defaults, field for field, so the two cannot drift.
-TEST(EkfRioConfig, PublishedConfigIsExactlyTheDefaults) {
-  const RunConfig c = loadRunConfig(test::sourceFile("config/ekf_rio_published.yaml"));
+// config/ekf_rio_published.yaml and config/x_rio_published.yaml document every option with its
+// source: loading each through the strict run-config loader must give its published defaults (the
+// struct defaults, xRioPublishedOptions()) field for field, so file and code cannot drift.
+void expectConfigIsExactly(const std::string& file, const EkfRioOptions& expected) {
+  SCOPED_TRACE(file);
+  const RunConfig c = loadRunConfig(test::sourceFile(file));
   EXPECT_EQ(c.estimator, "ekf-rio");
-  EXPECT_EQ(echo(c.estimators.ekf_rio), echo(EkfRioOptions()));
+  EXPECT_EQ(echo(c.estimators.ekf_rio), echo(expected));
+  // Whatever the rig: the file names its published_defaults.
+  Rig six;
+  six.radars.resize(6);
+  EXPECT_EQ(echo(estimatorSettingsFor(c, six).ekf_rio), echo(expected));
   // Every field is in the file (none falls back to a default silently): changing any default in
   // the file changes the loaded options.
-  const std::string text = [] {
-    std::ifstream in(test::sourceFile("config/ekf_rio_published.yaml"));
+  const std::string text = [&] {
+    std::ifstream in(test::sourceFile(file));
     return std::string(std::istreambuf_iterator<char>(in), {});
   }();
   JsonEchoVisitor v;
@@ -56,6 +63,41 @@ TEST(EkfRioConfig, PublishedConfigIsExactlyTheDefaults) {
     ++keys;
   }
   EXPECT_GT(keys, 50u);
+}
+
+TEST(EkfRioConfig, PublishedConfigIsExactlyTheDefaults) {
+  expectConfigIsExactly("config/ekf_rio_published.yaml", EkfRioOptions());
+}
+
+TEST(EkfRioConfig, XRioConfigIsExactlyXRiosDefaults) {
+  expectConfigIsExactly("config/x_rio_published.yaml", xRioPublishedOptions());
+  EXPECT_NE(echo(xRioPublishedOptions()), echo(EkfRioOptions()));
+}
+
+// A run config without published_defaults runs EKF-RIO's values on one radar and x-RIO's on
+// several, each with the config's own keys on top; naming one forces it on any rig.
+TEST(EkfRioConfig, AutoPublishedDefaultsFollowTheRadarCount) {
+  Rig one, six;
+  one.radars.resize(1);
+  six.radars.resize(6);
+  const RunConfig tuned = loadRunConfigFromString(
+      "estimators:\n  ekf_rio:\n    sigma_b_a: 0.07\n    radar:\n      min_db: 4.5\n", "tuned.yaml");
+  EkfRioOptions single = EkfRioOptions(), multi = xRioPublishedOptions();
+  for (EkfRioOptions* o : {&single, &multi}) {
+    o->sigma_b_a = 0.07;
+    o->radar.min_db = 4.5;
+  }
+  EXPECT_EQ(echo(estimatorSettingsFor(tuned, one).ekf_rio), echo(single));
+  EXPECT_EQ(echo(estimatorSettingsFor(tuned, six).ekf_rio), echo(multi));
+  EXPECT_EQ(echo(estimatorSettingsFor(RunConfig(), six).ekf_rio), echo(xRioPublishedOptions()));
+  EkfRioOptions plain;
+  EXPECT_EQ(echo(estimatorSettingsFor(RunConfig(), one).ekf_rio), echo(plain));
+  const RunConfig forced =
+      loadRunConfigFromString("estimators:\n  ekf_rio:\n    published_defaults: ekf_rio\n", "forced.yaml");
+  EXPECT_EQ(echo(estimatorSettingsFor(forced, six).ekf_rio), echo(plain));
+  EXPECT_THROW(
+      loadRunConfigFromString("estimators:\n  ekf_rio:\n    published_defaults: x-rio\n", "typo.yaml"),
+      ConfigError);
 }
 
 // The published ROS node, replaying this bag, pairs each scan with the newest trigger whose clone

@@ -5,6 +5,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <iostream>
@@ -239,6 +240,54 @@ TEST(EkfRioFrontend, ZeroVelocityAndGates) {
   EXPECT_EQ(r.status, RioRadarVelocity::Status::kTooFewPoints);
 }
 
+// x-RIO's height band is measured in world axes at the radar (reve's C_stab_r = C_n_b C_b_r): a
+// radar pitched 45 deg up sees a point 2 m along its boresight 1.41 m above it, outside the +-1 m
+// band, though its own z is 0.
+TEST(EkfRioFrontend, XRiosHeightBandIsLevelNotTheRadarsZ) {
+  EkfRioRadarOptions o = xRioPublishedOptions().radar;
+  ASSERT_TRUE(o.filter_z_level);
+  RioRadarFrontend fe(o);
+  RadarScan s;
+  for (const Vec3& p :
+       {Vec3(2.0, 0.0, 0.0), Vec3(3.0, 0.5, 0.0), Vec3(2.5, -0.5, 0.0), Vec3(1.5, 0.0, -0.9)}) {
+    RadarPoint q;
+    q.p_r = p;
+    q.intensity = 20.0;
+    s.points.push_back(q);
+  }
+  // Level: all four are within +-1 m of the radar's height.
+  EXPECT_EQ(fe.estimate(s, nullptr).n_valid, 4);
+  // Pitched 45 deg up (a right rotation about y by -45 deg turns the boresight up).
+  const Eigen::Matrix3d R_up = Eigen::AngleAxisd(-45.0 * kRadPerDeg, Vec3::UnitY()).toRotationMatrix();
+  ASSERT_NEAR((R_up * Vec3::UnitX()).z(), std::sqrt(0.5), 1e-12);
+  // Heights 1.41, 2.12, 1.77 and 0.42 m: only the last is inside the band.
+  EXPECT_EQ(fe.estimate(s, nullptr, R_up).n_valid, 1);
+  // EKF-RIO's band is the radar's own z and does not care about the attitude.
+  RioRadarFrontend ekf_rio(EkfRioRadarOptions{});
+  EXPECT_EQ(ekf_rio.estimate(s, nullptr, R_up).n_valid, 4);
+}
+
+// x-RIO passes reve's full least-squares covariance (use_diagonal_noise: False) where EKF-RIO's node
+// takes its per-axis sigmas: same velocity and variances, correlations only in the full one.
+TEST(EkfRioFrontend, XRioKeepsTheFullCovariance) {
+  EkfRioRadarOptions full = EkfRioRadarOptions{}, diagonal = EkfRioRadarOptions{};
+  full.use_diagonal_noise = false;
+  std::mt19937 rng(8);
+  // Points over +-50 deg of azimuth and +-40 of elevation: the axes' estimates are correlated.
+  RadarScan s = syntheticScan(Vec3(0.9, 0.2, 0.05), rng, 30, 0.05);
+  RioRadarFrontend fe_full(full), fe_diag(diagonal);
+  const RioRadarVelocity a = fe_full.estimate(s, nullptr), b = fe_diag.estimate(s, nullptr);
+  ASSERT_EQ(a.status, RioRadarVelocity::Status::kOk);
+  ASSERT_EQ(b.status, RioRadarVelocity::Status::kOk);
+  EXPECT_EQ(a.v_r, b.v_r);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.cov(k, k), b.cov(k, k), 1e-15);
+  EXPECT_EQ(b.cov, Eigen::Matrix3d(b.cov.diagonal().asDiagonal()));
+  const Eigen::Matrix3d off = a.cov - Eigen::Matrix3d(a.cov.diagonal().asDiagonal());
+  EXPECT_GT(off.cwiseAbs().maxCoeff(), 1e-3 * a.cov.diagonal().maxCoeff());
+  EXPECT_LT((a.cov - a.cov.transpose()).norm(), 1e-15);
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(a.cov).eigenvalues().minCoeff(), 0.0);
+}
+
 // A source without an intensity field (the decoder fills in 0): the min_db gate would reject every
 // point and leave the filter on the IMU alone, so it is skipped; the geometric gates still apply.
 TEST(EkfRioFrontend, NoIntensityFieldSkipsOnlyTheIntensityGate) {
@@ -419,6 +468,50 @@ double angleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
   return logQuat(a.conjugate() * b).norm();
 }
 
+// x-RIO's gate is 100 times looser for radar velocities of at most 0.05 m/s: a zero-velocity
+// update after the velocity has drifted under an unmodelled accelerometer step (here 0.16 m/s^2
+// for 1.5 s without radar) is rejected by EKF-RIO's 95 % gate and accepted by x-RIO's 99.95 % one.
+TEST(EkfRio, XRiosSlowVelocityGateLetsAZeroVelocityUpdateThrough) {
+  Rig rig;
+  rig.radars.resize(1);
+  rig.radars[0].name = "front";
+  const auto gatedZupts = [&](double divisor) {
+    EkfRioOptions o = testOptions();
+    o.outlier_percentil_radar_slow_divisor = divisor;
+    o.altimeter_update = false;
+    o.init_mode = "fixed";  // the rig never moves: no end of a standstill to initialise at
+    o.init_duration_s = 2.0;
+    EkfRio est(o, rig);
+    std::mt19937 rng(3);
+    std::normal_distribution<double> n(0.0, 1.0);
+    RadarScan zupt;
+    zupt.radar_id = 0;
+    for (int i = 0; i < 12; ++i) {
+      RadarPoint q;
+      q.p_r = Vec3(3.0, 0.4 * (i - 6), 0.1 * (i % 3 - 1));
+      q.intensity = 20.0;
+      zupt.points.push_back(q);  // Doppler 0: standing
+    }
+    for (int k = 1; k <= 2400; ++k) {  // 6 s at 400 Hz: 3 s still, then the step, then radar again
+      const double t = 0.0025 * k;
+      ImuSample imu;
+      imu.t = fromSeconds(t);
+      imu.accel_i = Vec3(t > 3.0 ? 0.16 : 0.0, 0.0, 9.81) + 0.002 * Vec3(n(rng), n(rng), n(rng));
+      imu.gyro_i = 0.0005 * Vec3(n(rng), n(rng), n(rng));
+      est.addImu(imu);
+      if (k % 40 == 0 && (t < 3.0 || t > 4.5)) {
+        zupt.t = fromSeconds(t);
+        est.addRadarScan(zupt);
+      }
+    }
+    EXPECT_TRUE(est.initialized());
+    EXPECT_GT(est.stats().counter("ekf_rio/radar_updates"), 0);
+    return est.stats().counter("ekf_rio/radar_gated");
+  };
+  EXPECT_GT(gatedZupts(1.0), 0);    // EKF-RIO: the first updates after the gap are gated
+  EXPECT_EQ(gatedZupts(100.0), 0);  // x-RIO: none
+}
+
 TEST(EkfRio, TracksASyntheticHandheldRun) {
   SyntheticRun run = twoRadarRun();
   auto est = createEstimator(
@@ -442,7 +535,9 @@ TEST(EkfRio, TracksASyntheticHandheldRun) {
   const NavState& last = out.back().state;
   EXPECT_LT((last.gyro_bias - Vec3(0.002, -0.001, 0.0015)).norm(), 3e-4);
   ASSERT_FALSE(est->notes().empty());
-  EXPECT_NE(est->notes().front().find("standstill"), std::string::npos) << est->notes().front();
+  EXPECT_THAT(est->notes(), ::testing::Contains(::testing::HasSubstr("published defaults: EKF-RIO's")));
+  EXPECT_THAT(est->notes(), ::testing::Contains(::testing::HasSubstr("initialised at t=")));
+  EXPECT_THAT(est->notes(), ::testing::Contains(::testing::HasSubstr("on the standstill detected")));
   // altimeter_update is on by default: a run without a barometer says so.
   EXPECT_THAT(est->notes(), ::testing::Contains(::testing::HasSubstr("no pressure readings")));
 }
@@ -534,7 +629,8 @@ TEST(EkfRio, FixedInitialPeriodAsPublished) {
   simulate(run, est, 15);
   ASSERT_TRUE(est.initialized());
   ASSERT_FALSE(est.notes().empty());
-  EXPECT_NE(est.notes().front().find("fixed"), std::string::npos) << est.notes().front();
+  EXPECT_THAT(est.notes(),
+              ::testing::Contains(::testing::HasSubstr("after the fixed initial static period")));
   EXPECT_NEAR(toSeconds(est.stats().counter("init/time_ns")), 2.0, 0.02);
 }
 

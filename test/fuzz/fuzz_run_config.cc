@@ -74,7 +74,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* bytes, std::size_t siz
   }
   const mrio::Rig rig = rigOf(config);
   std::unique_ptr<mrio::Estimator> estimator =
-      mrio::createEstimator(config.estimator, config.estimators, rig);
+      mrio::createEstimator(config.estimator, mrio::estimatorSettingsFor(config, rig), rig);
   runStaticStart(*estimator, rig);
   return 0;
 }

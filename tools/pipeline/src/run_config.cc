@@ -221,6 +221,17 @@ RunConfig parse(YamlSection root) {
     v.section("map", [&](OptionsVisitor& s) { visitOptions(s, c.map); });
   }
   root.finish();
+  if (root.has("estimators")) {
+    // The same ekf_rio keys once more, on x-RIO's defaults (the strict checks ran above).
+    YamlSection estimators = root.section("estimators");
+    if (estimators.has("ekf_rio")) {
+      YamlSection ekf_rio = estimators.section("ekf_rio");
+      YamlReadVisitor v(ekf_rio);
+      visitOptions(v, c.ekf_rio_on_x_rio_defaults);
+    }
+  }
+  const std::string e0 = c.ekf_rio_on_x_rio_defaults.validate();
+  if (!e0.empty()) throw ConfigError(c.source + ": estimators.ekf_rio (on x-RIO's defaults): " + e0);
   const std::string e1 = validate(c.estimators);
   if (!e1.empty()) throw ConfigError(c.source + ": estimators." + e1);
   const std::string e2 = c.map.validate();
@@ -351,6 +362,20 @@ std::string poseJson(const Pose3& T) {
 }
 }  // namespace
 
+EstimatorSettings RunConfig::autoPublishedDefaults() {
+  EstimatorSettings s;
+  s.ekf_rio.published_defaults = "auto";
+  return s;
+}
+
+EstimatorSettings estimatorSettingsFor(const RunConfig& config, const Rig& rig) {
+  EstimatorSettings s = config.estimators;
+  const std::string defaults = resolvePublishedDefaults(s.ekf_rio.published_defaults, rig.radars.size());
+  if (defaults == "x_rio") s.ekf_rio = config.ekf_rio_on_x_rio_defaults;
+  s.ekf_rio.published_defaults = defaults;
+  return s;
+}
+
 std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& resolved) {
   RunConfig c = config;  // the visitor API is symmetric (read/write) and takes non-const refs
   std::string radars;
@@ -366,6 +391,7 @@ std::string effectiveConfigJson(const RunConfig& config, const ResolvedRun& reso
         jsonEscape(in.doppler_field.empty() ? "(auto)" : in.doppler_field), jsonEscape(r.frame_id),
         jsonNumber(toSeconds(r.time_offset)), poseJson(r.T_br), f.str());
   }
+  c.estimators = estimatorSettingsFor(config, resolved.rig);  // what runs
   JsonEchoVisitor est;
   visitOptions(est, c.estimators);
   JsonEchoVisitor map;

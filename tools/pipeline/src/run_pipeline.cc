@@ -245,7 +245,8 @@ RunResult runBag(const RunRequest& req) {
     const ResolvedRun resolved = resolveRun(req.config, inventory, req.ground_truth_option);
     notes = resolved.notes;
     config_json = effectiveConfigJson(req.config, resolved);
-    estimator = createEstimator(req.config.estimator, req.config.estimators, resolved.rig);
+    estimator =
+        createEstimator(req.config.estimator, estimatorSettingsFor(req.config, resolved.rig), resolved.rig);
     if (estimator->emitsSmoothed()) writer->setSmoother();
     map = std::make_unique<RadarMap>(req.config.map);
     reader = std::make_unique<BagReader>(req.bag, resolved.input);

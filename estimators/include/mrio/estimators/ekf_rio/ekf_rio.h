@@ -35,6 +35,11 @@
 namespace mrio {
 
 struct EkfRioOptions {
+  /// Which published filter's defaults these options hold: "ekf_rio" (EKF-RIO, ENC 2020: the
+  /// values below) or "x_rio" (x-RIO, the multi-radar filter of the same code base:
+  /// xRioPublishedOptions()). In a run config, "auto" (its default) takes x_rio's on a rig with
+  /// more than one radar; the config's keys apply on top of either (estimatorSettingsFor).
+  std::string published_defaults = "ekf_rio";
   EkfRioRadarOptions radar;
   /// The detector mrio-ekf uses (init_mode "standstill"), without its creep test: the published
   /// filters judge standstill by their own IMU thresholds only.
@@ -46,8 +51,12 @@ struct EkfRioOptions {
 
   // Radar measurement model
   double outlier_percentil_radar = 0.05;  ///< chi-square gate at its (1 - p) quantile; <= 0.001 off
-  bool use_w = true;                      ///< lever arm omega x l_br in the measurement
-  double radar_frame_ms = 18.5;           ///< radar frame length: the clone is at stamp + half of it
+  /// For a radar velocity of at most 0.05 m/s (a zero-velocity update among them) the gate's
+  /// percentile is divided by this: 1 in ekf_rio; x_rio's 100 ("adaptive threshold, very low on
+  /// ZUPTs") lets nearly every standstill update through. No gate at all when the main one is off.
+  double outlier_percentil_radar_slow_divisor = 1.0;
+  bool use_w = true;             ///< lever arm omega x l_br in the measurement
+  double radar_frame_ms = 18.5;  ///< radar frame length: the clone is at stamp + half of it
   /// When the clone is taken: "imu_sample", as the published node, at the first IMU sample less
   /// than one sample interval before stamp + frame / 2 (so up to one interval early); "exact",
   /// propagated to that time.
@@ -102,6 +111,16 @@ struct EkfRioOptions {
   std::string validate() const;
 };
 void visitOptions(OptionsVisitor& v, EkfRioOptions& o);
+
+/// x-RIO's published defaults (Doer & Trommer, "x-RIO: Radar Inertial Odometry with Multiple Radar
+/// Sensors and Yaw Aiding", Gyroscopy and Navigation 2021; christopherdoer/rio x_rio), the same
+/// filter with its own parameters and three front-end differences (filter_z_level, the full
+/// ego-velocity covariance, the slow-velocity gate). config/x_rio_published.yaml lists each value
+/// with its source. Its Manhattan-world yaw aid (radar_yaw_update) is not reproduced.
+EkfRioOptions xRioPublishedOptions();
+/// "ekf_rio" or "x_rio": the published defaults `choice` (auto, ekf_rio, x_rio) stands for on a
+/// rig of `n_radars`.
+std::string resolvePublishedDefaults(const std::string& choice, std::size_t n_radars);
 
 class EkfRio : public EstimatorBase {
  public:
@@ -197,7 +216,8 @@ class EkfRio : public EstimatorBase {
   bool is_static_ = false;
   Eigen::MatrixXd P_;
   int base_dim_ = kNav;
-  double gate_chi2_ = 0.0;  ///< 0: no gate
+  double gate_chi2_ = 0.0;       ///< 0: no gate
+  double gate_chi2_slow_ = 0.0;  ///< for radar velocities of at most 0.05 m/s
 
   std::vector<PendingScan> pending_;  ///< scans awaiting their clone or update, by clone time
 

@@ -81,13 +81,17 @@ RioBaroJacobian baroJacobian(const Eigen::Vector3d& p_w, double b_alt);
 /// is MRIO's x boresight / y left / z up (conventions.h), so per-axis values are remapped
 /// (native x -> our y, native y -> our x) and angles are measured from our x boresight.
 struct EkfRioRadarOptions {
-  double min_dist = 0.25;                  ///< [m] ekf_rio_default.yaml min_dist
-  double max_dist = 100.0;                 ///< [m] max_dist
-  double min_db = 3.0;                     ///< [dB] min_db (points need intensity > min_db)
-  double azimuth_thresh_deg = 60.0;        ///< azimuth_thresh_deg (off boresight)
-  double elevation_thresh_deg = 60.0;      ///< elevation_thresh_deg
-  double filter_min_z = -3.0;              ///< [m] filter_min_z: radar-frame z must exceed it
-  double filter_max_z = 3.0;               ///< [m] filter_max_z: and be below this
+  double min_dist = 0.25;              ///< [m] ekf_rio_default.yaml min_dist
+  double max_dist = 100.0;             ///< [m] max_dist
+  double min_db = 3.0;                 ///< [dB] min_db (points need intensity > min_db)
+  double azimuth_thresh_deg = 60.0;    ///< azimuth_thresh_deg (off boresight)
+  double elevation_thresh_deg = 60.0;  ///< elevation_thresh_deg
+  double filter_min_z = -3.0;          ///< [m] filter_min_z: a point's z must exceed it
+  double filter_max_z = 3.0;           ///< [m] filter_max_z: and be below this
+  /// Where that z is measured: false, the radar frame (ekf_rio); true, the point rotated by the
+  /// clone's attitude and the extrinsic into world axes at the radar, so the band is a height band
+  /// around the radar (x_rio passes C_stab_r = C_n_b C_b_r to reve's estimate()).
+  bool filter_z_level = false;
   double doppler_correction_factor = 1.0;  ///< radar_velocity_correction_factor
   double thresh_zero_velocity = 0.05;      ///< [m/s] thresh_zero_velocity
   double allowed_outlier_percentage = 0.25;
@@ -96,6 +100,9 @@ struct EkfRioRadarOptions {
   Eigen::Vector3d sigma_offset = Eigen::Vector3d(0.025, 0.05, 0.05);
   /// [m/s] max_sigma_{y,x,z}: a least-squares sigma (before the offset) not below it: rejected
   Eigen::Vector3d max_sigma = Eigen::Vector3d(0.2, 0.2, 0.2);
+  /// Only the per-axis variances of the least-squares solution as R (ekf_rio, through reve's
+  /// sigma overload); false: its full covariance plus the offsets (x_rio use_diagonal_noise: False).
+  bool use_diagonal_noise = true;
   double max_r_cond = 1.0e3;  ///< max_r_cond: eigenvalue ratio of H^T H (the estimator hard-codes 1e3)
   bool use_ransac = true;
   double outlier_prob = 0.4;
@@ -111,7 +118,7 @@ struct RioRadarVelocity {
   Status status = Status::kTooFewPoints;
   Eigen::Vector3d v_r = Eigen::Vector3d::Zero();
   Eigen::Vector3d sigma = Eigen::Vector3d::Zero();  ///< per-axis standard deviation used as R
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();    ///< diag(sigma^2), radar frame
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();    ///< R, radar frame (diag(sigma^2) unless full)
   std::vector<Eigen::Vector3f> inliers_r;           ///< inlier positions, radar frame
   int n_valid = 0;                                  ///< points through the gates
   bool ok() const { return status == Status::kOk || status == Status::kZeroVelocity; }
@@ -121,7 +128,9 @@ const char* toString(RioRadarVelocity::Status s);
 class RioRadarFrontend {
  public:
   explicit RioRadarFrontend(const EkfRioRadarOptions& options);  ///< throws if invalid
-  RioRadarVelocity estimate(const RadarScan& scan, RunStats* stats);
+  /// R_level_r: world axes from the radar's, the clone's R_wb R_br (used by filter_z_level).
+  RioRadarVelocity estimate(const RadarScan& scan, RunStats* stats,
+                            const Eigen::Matrix3d& R_level_r = Eigen::Matrix3d::Identity());
 
  private:
   EkfRioRadarOptions options_;

@@ -32,9 +32,18 @@ struct RunConfig {
   std::vector<RadarSetup> radars;  ///< empty: discovered
   RadarFilter radar_filter;        ///< default filter of radars without their own
   std::string estimator = "mrio-ekf";
-  EstimatorSettings estimators;
+  /// ekf_rio.published_defaults is "auto" here: estimatorSettingsFor picks by the rig.
+  EstimatorSettings estimators = autoPublishedDefaults();
+  /// The config's estimators.ekf_rio keys applied to x-RIO's published defaults instead.
+  EkfRioOptions ekf_rio_on_x_rio_defaults = xRioPublishedOptions();
   MapOptions map;
+
+ private:
+  static EstimatorSettings autoPublishedDefaults();
 };
+/// The estimator settings to run on `rig`: ekf-rio's published_defaults resolved ("auto": x-RIO's
+/// on more than one radar, EKF-RIO's on one), so ekf_rio.published_defaults is ekf_rio or x_rio.
+EstimatorSettings estimatorSettingsFor(const RunConfig& config, const Rig& rig);
 
 /// Throws ConfigError naming the file and key.
 RunConfig loadRunConfig(const std::string& path);
