@@ -1,6 +1,7 @@
 // ekf-rio end to end: the documented published configuration is exactly the code's defaults, the
 // shared real recording closes its loop within the measured band, and a short simulated six-radar
 // tunnel loop is tracked.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 

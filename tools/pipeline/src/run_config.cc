@@ -230,7 +230,9 @@ RunConfig parse(YamlSection root) {
       visitOptions(v, c.ekf_rio_on_x_rio_defaults);
     }
   }
-  const std::string e0 = c.ekf_rio_on_x_rio_defaults.validate();
+  // (Not when EKF-RIO's are named: keys that only x-RIO's values would make invalid do not matter.)
+  const std::string e0 =
+      c.estimators.ekf_rio.published_defaults == "ekf_rio" ? "" : c.ekf_rio_on_x_rio_defaults.validate();
   if (!e0.empty()) throw ConfigError(c.source + ": estimators.ekf_rio (on x-RIO's defaults): " + e0);
   const std::string e1 = validate(c.estimators);
   if (!e1.empty()) throw ConfigError(c.source + ": estimators." + e1);
