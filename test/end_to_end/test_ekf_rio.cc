@@ -99,6 +99,16 @@ TEST(EkfRioConfig, AutoPublishedDefaultsFollowTheRadarCount) {
   EXPECT_THROW(
       loadRunConfigFromString("estimators:\n  ekf_rio:\n    published_defaults: x-rio\n", "typo.yaml"),
       ConfigError);
+  // A band valid on EKF-RIO's +-3 m but not on x-RIO's +-1 m: an error naming x-RIO's defaults,
+  // unless EKF-RIO's are named.
+  const std::string band = "estimators:\n  ekf_rio:\n    radar:\n      filter_min_z: 1.5\n";
+  try {
+    (void)loadRunConfigFromString(band, "band.yaml");
+    ADD_FAILURE() << "a band empty on x-RIO's defaults was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("band.yaml: estimators.ekf_rio (on x-RIO's defaults)"));
+  }
+  EXPECT_NO_THROW(loadRunConfigFromString(band + "    published_defaults: ekf_rio\n", "band_ekf_rio.yaml"));
 }
 
 // The published ROS node, replaying this bag, pairs each scan with the newest trigger whose clone
