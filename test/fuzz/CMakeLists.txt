@@ -34,7 +34,7 @@ mrio_add_fuzz_target(fuzz_sim_sidecar RUNS 50000 SOURCES fuzz_sim_sidecar.cc LIB
   CORPUS ${_corpus}/sidecar)
 mrio_add_fuzz_target(fuzz_run_config RUNS 10000 SOURCES fuzz_run_config.cc LIBS mrio_pipeline
   CORPUS ${_corpus}/config ${CMAKE_SOURCE_DIR}/config/ti_mmwave_demo.yaml
-  ${CMAKE_SOURCE_DIR}/config/ekf_rio_published.yaml)
+  ${CMAKE_SOURCE_DIR}/config/ekf_rio_published.yaml ${CMAKE_SOURCE_DIR}/config/x_rio_published.yaml)
 # Seeded with the real IWR6843 capture where the shared folder is there.
 set(_uart_capture ${MRIO_SHARED_DIR}/data/uart/iwr6843_area_scanner_capture.bin)
 if(NOT EXISTS ${_uart_capture})
