@@ -18,6 +18,8 @@
 #        inliers (the shared handheld bag stays below 1.7 m/s). use_cholesky_instead_of_bdcsvd only
 #        picks the linear solver.
 #   [K]  Kim et al. 2025, EKF-RIO-TC: ekf_rio_tc/config/*/..._param.yaml and ekf_rio_filter.cpp
+#   [X]  christopherdoer/rio x_rio/config/x_rio_demo_params.yaml (commit e4c6327): the values of
+#        x-RIO's yaw aid, which EKF-RIO does not have (off here)
 #   [M]  this repository (no published counterpart)
 # Published radar axes are the TI sensor's native x right / y boresight / z up; MRIO's radar frame
 # is x boresight / y left / z up (core/conventions.h), so *_x / *_y values swap places below.
@@ -66,6 +68,22 @@ estimators:
       accel_shift_hold_s: 2.0
     outlier_percentil_radar: 0.05       # [D] chi-square(3) gate at the 95 % quantile (<= 0.001: off)
     outlier_percentil_radar_slow_divisor: 1.0  # [D] the same gate at |v_r| <= 0.05 m/s (x_rio: 100)
+    yaw_aiding:                         # x-RIO's Manhattan-world yaw aid; EKF-RIO has none
+      enabled: false                    # [D] (x_rio: radar_yaw_update: True); the values below are
+                                        #     x_rio_demo_params.yaml's ([X] of x_rio_published.yaml)
+      min_snr: 5.0                      # [X] yaw_aiding_min_snr_detection [dB]
+      min_dist: 0.25                    # [X] yaw_aiding_min_dist [m]
+      max_dist: 3.0                     # [X] yaw_aiding_max_dist [m]
+      elevation_thresh_deg: 10.0        # [X] yaw_aiding_ele_thresh_deg: horizontal within it (world)
+      min_v_xy: 0.25                    # [X] yaw_aiding_min_v_xy [m/s]: horizontal speed needed
+      n_init: 300                       # [X] yaw_aiding_N_init: scans before the angle is sought
+      min_n_peak: 60                    # [X] yaw_aiding_min_N_peak
+      n_gaussian: 21                    # [X] yaw_aiding_N_gaussian [deg]
+      gaussian_sigma: 3.0               # [X] yaw_aiding_gaussian_sigma [deg]
+      init_inlier_thresh_deg: 2.0       # [X] yaw_aiding_init_inlier_thresh_deg
+      yaw_inlier_thresh_deg: 50.0       # [X] yaw_aiding_yaw_inlier_thresh_deg (>= 45: any detection)
+      outlier_percentil: 0.5            # [X] outlier_percentil_radar_yaw: chi-square(1) gate at its median
+      sigma_yaw_deg: 3.0                # [X] sigma_radar_yaw_deg
     use_w: true                         # [D] use_w: lever arm omega x l_br in the measurement
     radar_frame_ms: 18.5                # [C] radar_frame_ms: clone at trigger + half the frame
     clone_timing: imu_sample            # [D] ekf_rio_ros.cpp iterate(): the clone is taken at the

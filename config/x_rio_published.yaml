@@ -16,9 +16,8 @@
 #   [D]  the EKF-RIO sources of config/ekf_rio_published.yaml, where x_rio does the same
 #   [K]  Kim et al. 2025, EKF-RIO-TC (x_rio has no time-offset state)
 #   [M]  this repository (no published counterpart)
-# Not reproduced: x_rio's Manhattan-world yaw aid (radar_yaw_update: True in the demo params), see
-# estimators/README.md. The demo launch file also switches altimeter_update on for its recordings
-# and sets b_0_w_z_deg / yaw_0_deg for them; the params file's values are kept here.
+# The demo launch file also switches altimeter_update on for its recordings and sets b_0_w_z_deg /
+# yaw_0_deg for them; the params file's values are kept here.
 # Published radar axes are the TI sensor's native x right / y boresight / z up; MRIO's radar frame
 # is x boresight / y left / z up (core/conventions.h): x_rio's per-axis values are equal on all axes.
 estimator: ekf-rio
@@ -64,6 +63,21 @@ estimators:
     outlier_percentil_radar: 0.05       # [X] chi-square(3) gate at the 95 % quantile (<= 0.001: off)
     outlier_percentil_radar_slow_divisor: 100.0  # [X] x_rio_ros.cpp: at |v_r| <= 0.05 m/s the
                                         #     percentile / 100 ("adaptive threshold, very low on ZUPTs")
+    yaw_aiding:                         # [X] yaw_aiding_manhattan_world.cpp, see estimators/README.md
+      enabled: true                     # [X] radar_yaw_update: True
+      min_snr: 5.0                      # [X] yaw_aiding_min_snr_detection [dB]
+      min_dist: 0.25                    # [X] yaw_aiding_min_dist [m]
+      max_dist: 3.0                     # [X] yaw_aiding_max_dist [m]
+      elevation_thresh_deg: 10.0        # [X] yaw_aiding_ele_thresh_deg: horizontal within it (world)
+      min_v_xy: 0.25                    # [X] yaw_aiding_min_v_xy [m/s]: horizontal speed needed
+      n_init: 300                       # [X] yaw_aiding_N_init: scans before the angle is sought
+      min_n_peak: 60                    # [X] yaw_aiding_min_N_peak
+      n_gaussian: 21                    # [X] yaw_aiding_N_gaussian [deg]
+      gaussian_sigma: 3.0               # [X] yaw_aiding_gaussian_sigma [deg]
+      init_inlier_thresh_deg: 2.0       # [X] yaw_aiding_init_inlier_thresh_deg
+      yaw_inlier_thresh_deg: 50.0       # [X] yaw_aiding_yaw_inlier_thresh_deg (>= 45: any detection)
+      outlier_percentil: 0.5            # [X] outlier_percentil_radar_yaw: chi-square(1) gate at its median
+      sigma_yaw_deg: 3.0                # [X] sigma_radar_yaw_deg
     use_w: true                         # [X] use_w: lever arm omega x l_br in the measurement
     radar_frame_ms: 0.0                 # [XC] radar_frame_ms (not in the params file): the clone at the
                                         #     trigger, omega from the IMU sample there

@@ -45,6 +45,15 @@ Eigen::Matrix3d rightJacobianInvSO3(const Eigen::Vector3d& phi) {
 }
 
 double yawOf(const Eigen::Matrix3d& R) { return std::atan2(R(1, 0), R(0, 0)); }
+
+Eigen::RowVector3d yawJacobian(const Eigen::Matrix3d& R) {
+  // R Exp(dtheta) ~ R (I + [dtheta]x): the first column moves by R (dtheta x e_x), so
+  // d R(i, 0) = dtheta . (e_x x R.row(i)^T), and yaw = atan2(R10, R00) follows.
+  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX();
+  const Eigen::Vector3d d0 = ex.cross(R.row(0).transpose()), d1 = ex.cross(R.row(1).transpose());
+  const double n2 = R(0, 0) * R(0, 0) + R(1, 0) * R(1, 0);
+  return ((R(0, 0) * d1 - R(1, 0) * d0) / n2).transpose();
+}
 double pitchOf(const Eigen::Matrix3d& R) { return std::asin(std::clamp(-R(2, 0), -1.0, 1.0)); }
 double rollOf(const Eigen::Matrix3d& R) { return std::atan2(R(2, 1), R(2, 2)); }
 

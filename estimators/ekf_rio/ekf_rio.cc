@@ -25,10 +25,20 @@ double chi2Quantile3(double p) {
   return 0.5 * (lo + hi);
 }
 
+/// Quantile of the chi-square distribution with 1 degree of freedom.
+double chi2Quantile1(double p) {
+  double lo = 0.0, hi = 200.0;
+  for (int i = 0; i < 200; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (std::erf(std::sqrt(0.5 * mid)) < p ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 }  // namespace
 
 std::string EkfRioOptions::validate() const {
-  for (const std::string& e : {radar.validate(), standstill.validate()})
+  for (const std::string& e : {radar.validate(), standstill.validate(), yaw_aiding.validate()})
     if (!e.empty()) return e;
   if (published_defaults != "auto" && published_defaults != "ekf_rio" && published_defaults != "x_rio")
     return "published_defaults must be auto, ekf_rio or x_rio";
@@ -63,6 +73,7 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o) {
   v.section("standstill", [&](OptionsVisitor& s) { visitOptions(s, o.standstill); });
   v.field("outlier_percentil_radar", o.outlier_percentil_radar);
   v.field("outlier_percentil_radar_slow_divisor", o.outlier_percentil_radar_slow_divisor);
+  v.section("yaw_aiding", [&](OptionsVisitor& s) { visitOptions(s, o.yaw_aiding); });
   v.field("use_w", o.use_w);
   v.field("radar_frame_ms", o.radar_frame_ms);
   v.field("clone_timing", o.clone_timing);
@@ -115,7 +126,8 @@ EkfRioOptions xRioPublishedOptions() {
   o.radar.outlier_prob = 0.5;
   o.radar.success_prob = 0.99999;
   o.outlier_percentil_radar_slow_divisor = 100.0;
-  o.radar_frame_ms = 0.0;  // not in the params file; the cfg default 0: the clone at the trigger
+  o.yaw_aiding.enabled = true;  // radar_yaw_update: True; the yaw_aiding_* values are the struct's
+  o.radar_frame_ms = 0.0;       // not in the params file; the cfg default 0: the clone at the trigger
   o.altimeter_update = false;
   o.sigma_roll_pitch_deg = 2.0;
   o.sigma_b_a = 0.1;
@@ -151,6 +163,12 @@ EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
   gate_chi2_slow_ = gate_chi2_ > 0.0 ? chi2Quantile3(1.0 - options.outlier_percentil_radar /
                                                                options.outlier_percentil_radar_slow_divisor)
                                      : 0.0;
+  if (options.yaw_aiding.enabled) {
+    yaw_aid_.emplace(options.yaw_aiding);
+    // x_rio updateWithOutlierRejection: no gate at a percentile of 1e-5 or less.
+    const double p = options.yaw_aiding.outlier_percentil;
+    yaw_gate_chi2_ = p > 1e-5 ? chi2Quantile1(1.0 - p) : 0.0;
+  }
   // (A run config resolves "auto" before the estimator is made: estimatorSettingsFor.)
   if (options.published_defaults == "x_rio")
     notes_.push_back("published defaults: x-RIO's, the multi-radar filter (x_rio_demo_params.yaml)");
@@ -532,8 +550,12 @@ void EkfRio::processScan(PendingScan& s) {
     if (s.static_at_clone) stats_.count("ekf_rio/time_offset_frozen");
     // x_rio: "adaptive threshold, very low on ZUPTs" (|v_r| <= 0.05 m/s).
     const double gate = est.v_r.norm() > 0.05 ? gate_chi2_ : gate_chi2_slow_;
+    const RioCloneState clone_before = s.clone;
+    in_update_ = &s;
     const bool accepted = update<3>(est.v_r - predicted, H, est.cov, gate);
     stats_.count(accepted ? "ekf_rio/radar_updates" : "ekf_rio/radar_gated");
+    if (yaw_aid_) updateYaw(s, est, clone_before);
+    in_update_ = nullptr;
   }
   removeClone(s.clone_index);
 
@@ -565,6 +587,36 @@ void EkfRio::processScan(PendingScan& s) {
     ego.inliers_b.push_back((rs.T_br * p.cast<double>()).cast<float>());
   NavState state = currentState();
   emitSlotOutput(std::move(state), std::move(ego));
+}
+
+void EkfRio::updateYaw(PendingScan& s, const RioRadarVelocity& est, const RioCloneState& clone_before) {
+  // As x_rio: the measurement from the clone as it was before the velocity update, the residual
+  // against the clone after it.
+  std::vector<ManhattanYawAid::Detection> detections;
+  detections.reserve(est.inliers_r.size());
+  for (std::size_t k = 0; k < est.inliers_r.size(); ++k)
+    detections.push_back({est.inliers_r[k].cast<double>(), est.inliers_intensity[k]});
+  std::vector<Eigen::Matrix3d> R_br;
+  R_br.reserve(radars_.size());
+  for (const RadarState& r : radars_) R_br.push_back(r.T_br.R());
+  const bool was_initialized = yaw_aid_->initialized();
+  const std::optional<double> yaw_m = yaw_aid_->measure(
+      s.scan.radar_id, detections, clone_before.q_wb.toRotationMatrix(), clone_before.v_w, R_br);
+  if (!was_initialized && yaw_aid_->initialized()) {
+    std::ostringstream note;
+    note << "yaw aid: Manhattan angle " << yaw_aid_->manhattanAngle() / kRadPerDeg
+         << " deg found at t=" << formatTime(s.scan.t) << " after " << yaw_aid_->initScans() << " scans";
+    notes_.push_back(note.str());
+  }
+  if (!yaw_m) return;
+  const Eigen::Matrix3d R_clone = s.clone.q_wb.toRotationMatrix();
+  const double r = std::remainder(*yaw_m - yawOf(R_clone), 2.0 * M_PI);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, P_.rows());
+  H.block<1, 3>(0, s.clone_index + 6) = yawJacobian(R_clone);
+  const double sigma = options_.yaw_aiding.sigma_yaw_deg * kRadPerDeg;
+  const bool accepted = update<1>(Eigen::Matrix<double, 1, 1>(r), H,
+                                  Eigen::Matrix<double, 1, 1>(sigma * sigma), yaw_gate_chi2_);
+  stats_.count(accepted ? "ekf_rio/yaw_updates" : "ekf_rio/yaw_gated");
 }
 
 template <int Dim>
@@ -609,14 +661,16 @@ void EkfRio::correct(const Eigen::VectorXd& dx) {
     rs.T_br.q = (rs.T_br.q * expQuat(dx.segment<3>(r + 3))).normalized();
     rs.t_d += dx(r + 6);
   }
-  for (PendingScan& s : pending_) {
-    if (!s.cloned) continue;
+  const auto correctClone = [&](PendingScan& s) {
     const int c = s.clone_index;
     s.clone.p_w += dx.segment<3>(c);
     s.clone.v_w += dx.segment<3>(c + 3);
     s.clone.q_wb = (s.clone.q_wb * expQuat(dx.segment<3>(c + 6))).normalized();
     s.clone.b_g += dx.segment<3>(c + 9);
-  }
+  };
+  for (PendingScan& s : pending_)
+    if (s.cloned) correctClone(s);
+  if (in_update_) correctClone(*in_update_);
 }
 
 // ---- barometer ---------------------------------------------------------------------------------
@@ -726,6 +780,11 @@ void EkfRio::finish() {
     notes_.push_back(
         "warning: no radar update was taken in the whole run; the filter ran on the IMU alone "
         "(see reject/ekf_rio_gates and ekf_rio/radar_gated in the stats)");
+  if (yaw_aid_ && initialized_ && !yaw_aid_->initialized())
+    notes_.push_back("yaw aid: no Manhattan angle found (" + std::to_string(yaw_aid_->initScans()) +
+                     " scans of close horizontal detections at speed; it needs more than " +
+                     std::to_string(options_.yaw_aiding.n_init) + " and a histogram peak above " +
+                     std::to_string(options_.yaw_aiding.min_n_peak) + ")");
   if (options_.estimate_extrinsics && initialized_) {
     // The online calibration's result against the rig's extrinsic: what a user would copy back.
     for (std::size_t i = 0; i < radars_.size(); ++i) {

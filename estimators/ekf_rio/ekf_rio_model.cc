@@ -208,7 +208,10 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
     out.sigma = options_.sigma_zero_velocity;
     out.cov = out.sigma.cwiseAbs2().asDiagonal();
     for (const RadarPoint& p : gated_.points)
-      if (std::abs(p.doppler) < options_.thresh_zero_velocity) out.inliers_r.push_back(p.p_r.cast<float>());
+      if (std::abs(p.doppler) < options_.thresh_zero_velocity) {
+        out.inliers_r.push_back(p.p_r.cast<float>());
+        out.inliers_intensity.push_back(static_cast<float>(p.intensity));
+      }
     return out;
   }
 
@@ -239,6 +242,17 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
     out.cov.diagonal() += options_.sigma_offset.cwiseAbs2();
   }
   out.inliers_r = std::move(res.inliers_b);
+  // The solver returns inlier positions (its "body" is the radar frame): their intensities by match.
+  out.inliers_intensity.reserve(out.inliers_r.size());
+  for (const Eigen::Vector3f& q : out.inliers_r) {
+    float intensity = 0.0f;
+    for (const RadarPoint& p : gated_.points)
+      if ((p.p_r.cast<float>() - q).squaredNorm() < 1e-12f) {
+        intensity = static_cast<float>(p.intensity);
+        break;
+      }
+    out.inliers_intensity.push_back(intensity);
+  }
   return out;
 }
 

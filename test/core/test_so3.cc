@@ -146,6 +146,27 @@ TEST(So3, EulerRoundTripAndConventions) {
   EXPECT_NEAR(yawOf(rotationFromRpy(0.4, -0.6, 2.5)), 2.5, 1e-12);
 }
 
+// x-RIO's yaw measurement needs d yaw / d dtheta for the right perturbation, at any attitude
+// (on a 12 deg ramp the body z is not the world's).
+TEST(So3, YawJacobianMatchesNumericDifferences) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Matrix3d R = rotationFromRpy(0.6 * u(rng), 0.6 * u(rng), 3.0 * u(rng));
+    const Eigen::RowVector3d J = yawJacobian(R);
+    for (int k = 0; k < 3; ++k) {
+      const double h = 1e-6;
+      const Eigen::Vector3d d = h * Eigen::Vector3d::Unit(k);
+      const double numeric =
+          wrapAngle(yawOf(Eigen::Matrix3d(R * expSO3(d))) - yawOf(Eigen::Matrix3d(R * expSO3(-d)))) /
+          (2.0 * h);
+      EXPECT_NEAR(J(k), numeric, 1e-7) << "trial " << trial << " axis " << k;
+    }
+  }
+  // Level: only a turn about z moves the yaw, one for one.
+  EXPECT_LT((yawJacobian(Eigen::Matrix3d::Identity()) - Eigen::RowVector3d(0, 0, 1)).norm(), 1e-15);
+}
+
 TEST(So3, WrapAngleAndSkew) {
   EXPECT_DOUBLE_EQ(wrapAngle(0.0), 0.0);
   EXPECT_NEAR(wrapAngle(M_PI), M_PI, 1e-15);

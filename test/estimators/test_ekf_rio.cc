@@ -512,6 +512,168 @@ TEST(EkfRio, XRiosSlowVelocityGateLetsAZeroVelocityUpdateThrough) {
   EXPECT_EQ(gatedZupts(100.0), 0);  // x-RIO: none
 }
 
+// ---- x-RIO's Manhattan-world yaw aid -------------------------------------------------------------
+
+// Close horizontal detections on walls at gamma + k 90 deg (normal incidence, the strongest echo of
+// a real wall), plus clutter at any azimuth, seen by a level radar looking along the body's x axis.
+std::vector<ManhattanYawAid::Detection> manhattanScan(double gamma, double yaw_true, std::mt19937& rng,
+                                                      int on_axis, int clutter) {
+  std::normal_distribution<double> n(0.0, 0.5 * kRadPerDeg);
+  std::uniform_real_distribution<double> range(0.8, 2.8), any(-M_PI, M_PI);
+  std::uniform_int_distribution<int> axis(0, 3);
+  std::vector<ManhattanYawAid::Detection> out;
+  for (int i = 0; i < on_axis + clutter; ++i) {
+    const double world_azimuth = i < on_axis ? gamma + axis(rng) * M_PI / 2.0 + n(rng) : any(rng);
+    const double body_azimuth = world_azimuth - yaw_true;
+    const double r = range(rng);
+    out.push_back({Vec3(r * std::cos(body_azimuth), r * std::sin(body_azimuth), 0.05 * r), 12.0});
+  }
+  return out;
+}
+
+TEST(ManhattanYaw, FindsTheAxesAngleAndMeasuresTheYawAgainstThem) {
+  ManhattanYawOptions o = xRioPublishedOptions().yaw_aiding;
+  ASSERT_TRUE(o.enabled);
+  ManhattanYawAid aid(o);
+  const double gamma = 20.0 * kRadPerDeg, yaw_true = 65.0 * kRadPerDeg;
+  std::mt19937 rng(4);
+  const std::vector<Mat3> R_br = {Mat3::Identity()};
+  const Vec3 v_w(0.5 * std::cos(yaw_true), 0.5 * std::sin(yaw_true), 0.0);
+  const Mat3 R_true = Eigen::AngleAxisd(yaw_true, Vec3::UnitZ()).toRotationMatrix();
+  int scans = 0;
+  while (!aid.initialized() && scans < 1000) {
+    const std::optional<double> yaw_m =
+        aid.measure(0, manhattanScan(gamma, yaw_true, rng, 2, 2), R_true, v_w, R_br);
+    if (!aid.initialized()) {
+      EXPECT_FALSE(yaw_m);  // (the scan that finds the angle may measure)
+    }
+    ++scans;
+  }
+  ASSERT_TRUE(aid.initialized());
+  // Not before n_init scans; later than the first try, as with this heading (mostly along the
+  // world y axis) x_rio's azimuth test keeps only detections within 60 deg of the body x axis.
+  EXPECT_GT(scans, o.n_init);
+  EXPECT_NEAR(aid.manhattanAngle(), gamma, 0.3 * kRadPerDeg);
+  // A clone 3 deg off in yaw: the measurement is the true yaw (within the detections' spread). (A
+  // clutter detection nearer the clone's axes than the wall's would be taken instead: the filter's
+  // gate is what stops those.)
+  const Mat3 R_clone = Eigen::AngleAxisd(yaw_true + 3.0 * kRadPerDeg, Vec3::UnitZ()).toRotationMatrix();
+  double worst = 0.0;
+  int measured = 0;
+  for (int k = 0; k < 20; ++k) {
+    const std::optional<double> yaw_m =
+        aid.measure(0, manhattanScan(gamma, yaw_true, rng, 4, 0), R_clone, v_w, R_br);
+    if (!yaw_m) continue;
+    ++measured;
+    worst = std::max(worst, std::abs(std::remainder(*yaw_m - yaw_true, 2.0 * M_PI)));
+  }
+  EXPECT_GE(measured, 15);
+  EXPECT_LT(worst, 1.5 * kRadPerDeg);
+  // Standing, or detections out of range or not horizontal: nothing.
+  EXPECT_FALSE(aid.measure(0, manhattanScan(gamma, yaw_true, rng, 2, 2), R_clone, Vec3(0.1, 0.1, 0.0), R_br));
+  const std::vector<ManhattanYawAid::Detection> far = {
+      {Vec3(4.0, 0.0, 0.0), 12.0}, {Vec3(1.0, 0.0, 1.0), 12.0}, {Vec3(1.0, 0.0, 0.0), 2.0}};
+  EXPECT_FALSE(aid.measure(0, far, R_clone, v_w, R_br));
+}
+
+// Without walls at right angles (detections at any azimuth) no angle stands out of the histogram.
+TEST(ManhattanYaw, FindsNoAngleInClutter) {
+  ManhattanYawAid aid(xRioPublishedOptions().yaw_aiding);
+  std::mt19937 rng(5);
+  const std::vector<Mat3> R_br = {Mat3::Identity()};
+  for (int k = 0; k < 400; ++k)
+    (void)aid.measure(0, manhattanScan(0.0, 0.0, rng, 0, 3), Mat3::Identity(), Vec3(0.5, 0, 0), R_br);
+  EXPECT_FALSE(aid.initialized());
+  EXPECT_EQ(aid.initScans(), 400);
+}
+
+// Wired into the filter, the aid holds the heading that an unmodelled gyro bias turns: a robot
+// drives 60 s along a wall, its left radar seeing the wall at normal incidence, while the gyro's z
+// bias steps by 0.1 deg/s after initialisation. Without the aid the yaw drifts with it (6.1 deg);
+// with it (a short initialisation for the test) it settles at 1.7 deg: each measurement takes the
+// detection nearest the filter's own axes, wall points along the wall among them, so a drift is
+// under-reported (x_rio's selection). A wrong sign in the update would let it run away.
+TEST(EkfRio, XRiosYawAidHoldsTheHeadingAlongAWall) {
+  Rig rig;
+  rig.radars.resize(2);
+  rig.radars[0].name = "front";
+  rig.radars[0].T_br.p = Vec3(0.3, 0.0, 0.0);
+  rig.radars[1].name = "left";
+  rig.radars[1].T_br.p = Vec3(0.0, 0.2, 0.0);
+  rig.radars[1].T_br.q = Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2.0, Vec3::UnitZ()));
+  const auto finalYawError = [&](bool aid) {
+    EkfRioOptions o = xRioPublishedOptions();
+    o.yaw_aiding.enabled = aid;
+    o.yaw_aiding.n_init = 50;
+    o.yaw_aiding.min_n_peak = 10;
+    o.init_mode = "fixed";
+    o.init_duration_s = 2.0;
+    EkfRio est(o, rig);
+    std::mt19937 rng(9);
+    std::normal_distribution<double> n(0.0, 1.0);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const double speed = 0.5, t_go = 3.0, ramp = 2.0, t_end = 63.0;
+    // x(t): still until t_go, a smooth ramp to `speed` over `ramp` s, then constant.
+    const auto vel = [&](double t) {
+      if (t < t_go) return 0.0;
+      if (t > t_go + ramp) return speed;
+      const double a = (t - t_go) / ramp;
+      return speed * a * a * (3.0 - 2.0 * a);
+    };
+    const auto acc = [&](double t) {
+      if (t < t_go || t > t_go + ramp) return 0.0;
+      const double a = (t - t_go) / ramp;
+      return speed * 6.0 * a * (1.0 - a) / ramp;
+    };
+    double x = 0.0;
+    const double dt = 0.0025;
+    for (int k = 1; k * dt <= t_end; ++k) {
+      const double t = k * dt;
+      x += vel(t) * dt;
+      ImuSample imu;
+      imu.t = fromSeconds(t);
+      imu.accel_i = Vec3(acc(t), 0.0, 9.81) + 0.003 * Vec3(n(rng), n(rng), n(rng));
+      imu.gyro_i = Vec3(0.0, 0.0, t > 2.5 ? 0.1 * kRadPerDeg : 0.0) + 0.0005 * Vec3(n(rng), n(rng), n(rng));
+      est.addImu(imu);
+      if (k % 40 != 0) continue;
+      const Vec3 v_b(vel(t), 0.0, 0.0);
+      for (int id = 0; id < 2; ++id) {
+        const Pose3& T = rig.radars[static_cast<std::size_t>(id)].T_br;
+        const Vec3 v_r = T.R().transpose() * v_b;  // no rotation: no lever-arm term
+        RadarScan scan;
+        scan.t = imu.t;
+        scan.radar_id = id;
+        for (int i = 0; i < 12; ++i) {
+          Vec3 p_w;  // world points: a wall at y = 1.5 m, or scatterers ahead
+          if (id == 1) {
+            p_w = Vec3(x + (i < 4 ? 0.02 * n(rng) : 4.0 * (u(rng) - 0.5)), 1.5, 0.1 * n(rng));
+          } else {
+            p_w = Vec3(x + 3.0 + 6.0 * u(rng), 3.0 * (u(rng) - 0.5), 0.5 * (u(rng) - 0.5));
+          }
+          const Vec3 p_r = T.R().transpose() * (p_w - Vec3(x, 0.0, 0.0) - T.p);
+          if (p_r.x() < 0.3 || std::abs(std::atan2(p_r.y(), p_r.x())) > 55.0 * kRadPerDeg) continue;
+          RadarPoint q;
+          q.p_r = p_r;
+          q.doppler = -p_r.normalized().dot(v_r) + 0.01 * n(rng);
+          q.intensity = 12.0;
+          scan.points.push_back(q);
+        }
+        est.addRadarScan(scan);
+      }
+    }
+    est.finish();
+    EXPECT_TRUE(est.initialized());
+    if (aid) {
+      EXPECT_GT(est.stats().counter("ekf_rio/yaw_updates"), 50);
+    }
+    return std::abs(yawOf(est.currentState().q_wb.toRotationMatrix()));
+  };
+  const double without = finalYawError(false), with = finalYawError(true);
+  EXPECT_GT(without, 4.0 * kRadPerDeg);
+  EXPECT_LT(with, 2.5 * kRadPerDeg);
+  EXPECT_LT(with, 0.35 * without);
+}
+
 TEST(EkfRio, TracksASyntheticHandheldRun) {
   SyntheticRun run = twoRadarRun();
   auto est = createEstimator(

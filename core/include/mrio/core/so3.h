@@ -24,6 +24,8 @@ Eigen::Matrix3d rightJacobianInvSO3(const Eigen::Vector3d& phi);
 /// Yaw (rotation about world z, ZYX Euler) of R_wb, in radians (-pi, pi].
 double yawOf(const Eigen::Matrix3d& R_wb);
 inline double yawOf(const Eigen::Quaterniond& q_wb) { return yawOf(q_wb.toRotationMatrix()); }
+/// d yawOf(R_wb Exp(dtheta)) / d dtheta at 0 (the right perturbation of conventions.h).
+Eigen::RowVector3d yawJacobian(const Eigen::Matrix3d& R_wb);
 /// Roll and pitch (ZYX Euler) of R_wb.
 double rollOf(const Eigen::Matrix3d& R_wb);
 double pitchOf(const Eigen::Matrix3d& R_wb);

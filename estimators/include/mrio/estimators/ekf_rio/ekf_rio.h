@@ -30,6 +30,7 @@
 #include "mrio/estimators/common/motion_confirmation.h"
 #include "mrio/estimators/common/standstill_detector.h"
 #include "mrio/estimators/ekf_rio/ekf_rio_model.h"
+#include "mrio/estimators/ekf_rio/manhattan_yaw.h"
 #include "mrio/estimators/estimator.h"
 
 namespace mrio {
@@ -55,6 +56,8 @@ struct EkfRioOptions {
   /// percentile is divided by this: 1 in ekf_rio; x_rio's 100 ("adaptive threshold, very low on
   /// ZUPTs") lets nearly every standstill update through. No gate at all when the main one is off.
   double outlier_percentil_radar_slow_divisor = 1.0;
+  /// x-RIO's Manhattan-world yaw measurement from close horizontal detections (off in EKF-RIO).
+  ManhattanYawOptions yaw_aiding;
   bool use_w = true;             ///< lever arm omega x l_br in the measurement
   double radar_frame_ms = 18.5;  ///< radar frame length: the clone is at stamp + half of it
   /// When the clone is taken: "imu_sample", as the published node, at the first IMU sample less
@@ -114,9 +117,9 @@ void visitOptions(OptionsVisitor& v, EkfRioOptions& o);
 
 /// x-RIO's published defaults (Doer & Trommer, "x-RIO: Radar Inertial Odometry with Multiple Radar
 /// Sensors and Yaw Aiding", Gyroscopy and Navigation 2021; christopherdoer/rio x_rio), the same
-/// filter with its own parameters and three front-end differences (filter_z_level, the full
-/// ego-velocity covariance, the slow-velocity gate). config/x_rio_published.yaml lists each value
-/// with its source. Its Manhattan-world yaw aid (radar_yaw_update) is not reproduced.
+/// filter with its own parameters, three front-end differences (filter_z_level, the full
+/// ego-velocity covariance, the slow-velocity gate) and its Manhattan-world yaw aid (yaw_aiding).
+/// config/x_rio_published.yaml lists each value with its source.
 EkfRioOptions xRioPublishedOptions();
 /// "ekf_rio" or "x_rio": the published defaults `choice` (auto, ekf_rio, x_rio) stands for on a
 /// rig of `n_radars`.
@@ -177,6 +180,8 @@ class EkfRio : public EstimatorBase {
   StandstillDetector::RadarVerdict radarVerdict(const RioRadarVelocity& est, int radar_id, Timestamp t);
   void takeClone(PendingScan& s, const Eigen::Vector3d& f, const Eigen::Vector3d& w);
   void processScan(PendingScan& s);
+  /// x-RIO's yaw update on the scan's clone (after its velocity update), when the aid measures one.
+  void updateYaw(PendingScan& s, const RioRadarVelocity& est, const RioCloneState& clone_before);
   void removeClone(int index);
   void correct(const Eigen::VectorXd& dx);
   /// EKF update with a Dim-dimensional residual; gated at gate_chi2 when > 0. False when gated.
@@ -220,6 +225,9 @@ class EkfRio : public EstimatorBase {
   double gate_chi2_slow_ = 0.0;  ///< for radar velocities of at most 0.05 m/s
 
   std::vector<PendingScan> pending_;  ///< scans awaiting their clone or update, by clone time
+  PendingScan* in_update_ = nullptr;  ///< the scan being processed (out of pending_, its clone in P)
+  std::optional<ManhattanYawAid> yaw_aid_;
+  double yaw_gate_chi2_ = 0.0;  ///< 0: no gate
 
   // Barometer.
   std::deque<PressureSample> baro_init_;     ///< readings before initialisation (the recent ones)

@@ -120,6 +120,7 @@ struct RioRadarVelocity {
   Eigen::Vector3d sigma = Eigen::Vector3d::Zero();  ///< per-axis standard deviation used as R
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();    ///< R, radar frame (diag(sigma^2) unless full)
   std::vector<Eigen::Vector3f> inliers_r;           ///< inlier positions, radar frame
+  std::vector<float> inliers_intensity;             ///< their intensities (SNR), in the same order
   int n_valid = 0;                                  ///< points through the gates
   bool ok() const { return status == Status::kOk || status == Status::kZeroVelocity; }
 };
