@@ -13,7 +13,9 @@
 //   Trommer's filter): an IMU-radar time-offset state per radar with its Jacobian, frozen (no
 //   process noise, no update) while the IMU says static.
 // Every default is the published one (rio commit 9d57b3c, the version its TI demo launch file
-// runs); config/ekf_rio_published.yaml lists each with its source.
+// runs); config/ekf_rio_published.yaml lists each with its source. xRioPublishedOptions() holds
+// those of x-RIO, the multi-radar filter of the same code base, which a run config uses on more
+// than one radar (config/x_rio_published.yaml).
 // One exception, documented: by default the initial static period is the standstill detected in
 // the data (up to init_duration_s), not a fixed first init_duration_s of the recording.
 #include <Eigen/Core>
