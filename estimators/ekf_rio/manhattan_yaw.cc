@@ -152,6 +152,11 @@ std::optional<double> ManhattanYawAid::measure(int radar_id, const std::vector<D
     std::vector<Eigen::Vector3d> p_r;
     if (!filtered(inliers, R_wb, v_w, R_br, &p_r)) return std::nullopt;
     for (const Eigen::Vector3d& p : p_r) candidates_.push_back({radar_id, p, R_wb});
+    // x_rio keeps every detection and retries at every scan, quadratic in a long run without right
+    // angles; the newest kMaxCandidates are plenty for the histogram.
+    if (candidates_.size() > kMaxCandidates)
+      candidates_.erase(candidates_.begin(),
+                        candidates_.begin() + static_cast<long>(candidates_.size() - kMaxCandidates));
     if (++n_init_scans_ > options_.n_init) tryInitialize(R_br_by_radar);
     if (!initialized_) return std::nullopt;
   }

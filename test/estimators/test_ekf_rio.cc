@@ -576,7 +576,8 @@ TEST(ManhattanYaw, FindsTheAxesAngleAndMeasuresTheYawAgainstThem) {
   EXPECT_FALSE(aid.measure(0, far, R_clone, v_w, R_br));
 }
 
-// Without walls at right angles (detections at any azimuth) no angle stands out of the histogram.
+// Without walls at right angles (detections at any azimuth) no angle stands out of the histogram
+// at first.
 TEST(ManhattanYaw, FindsNoAngleInClutter) {
   ManhattanYawAid aid(xRioPublishedOptions().yaw_aiding);
   std::mt19937 rng(5);
@@ -585,6 +586,12 @@ TEST(ManhattanYaw, FindsNoAngleInClutter) {
     (void)aid.measure(0, manhattanScan(0.0, 0.0, rng, 0, 3), Mat3::Identity(), Vec3(0.5, 0, 0), R_br);
   EXPECT_FALSE(aid.initialized());
   EXPECT_EQ(aid.initScans(), 400);
+  // But x_rio's peak threshold is absolute (60): with enough detections clutter alone passes it, as
+  // in our simulators, whose wall echoes have no preferred bearing (estimators/README.md).
+  for (int k = 0; k < 5000 && !aid.initialized(); ++k)
+    (void)aid.measure(0, manhattanScan(0.0, 0.0, rng, 0, 3), Mat3::Identity(), Vec3(0.5, 0, 0), R_br);
+  EXPECT_TRUE(aid.initialized());
+  EXPECT_GT(aid.initScans(), 1000);
 }
 
 // Wired into the filter, the aid holds the heading that an unmodelled gyro bias turns: a robot

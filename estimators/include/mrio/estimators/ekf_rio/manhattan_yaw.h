@@ -6,6 +6,7 @@
 // to an axis is taken to lie on it, which measures the yaw: yaw_m = gamma - azimuth in the levelled
 // body frame (mod 90 deg, the branch nearest the filter's yaw).
 #include <Eigen/Core>
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <vector>
@@ -67,6 +68,7 @@ class ManhattanYawAid {
                                                        std::vector<Eigen::Vector3d>* p_body) const;
   void tryInitialize(const std::vector<Eigen::Matrix3d>& R_br_by_radar);
 
+  static constexpr std::size_t kMaxCandidates = 20000;
   ManhattanYawOptions options_;
   bool initialized_ = false;
   double gamma_ = 0.0;
