@@ -12,25 +12,16 @@ namespace mrio {
 
 namespace {
 
-/// Quantile of the chi-square distribution with 3 degrees of freedom (bisection on its CDF).
-double chi2Quantile3(double p) {
-  const auto cdf = [](double x) {
-    return std::erf(std::sqrt(0.5 * x)) - std::sqrt(2.0 * x / M_PI) * std::exp(-0.5 * x);
+/// Quantile of the chi-square distribution with 1 or 3 degrees of freedom (bisection on its CDF).
+double chi2Quantile(int dof, double p) {
+  const auto cdf = [dof](double x) {
+    const double c1 = std::erf(std::sqrt(0.5 * x));
+    return dof == 1 ? c1 : c1 - std::sqrt(2.0 * x / M_PI) * std::exp(-0.5 * x);
   };
   double lo = 0.0, hi = 200.0;
   for (int i = 0; i < 200; ++i) {
     const double mid = 0.5 * (lo + hi);
     (cdf(mid) < p ? lo : hi) = mid;
-  }
-  return 0.5 * (lo + hi);
-}
-
-/// Quantile of the chi-square distribution with 1 degree of freedom.
-double chi2Quantile1(double p) {
-  double lo = 0.0, hi = 200.0;
-  for (int i = 0; i < 200; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (std::erf(std::sqrt(0.5 * mid)) < p ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
 }
@@ -153,21 +144,21 @@ EkfRio::EkfRio(const EkfRioOptions& options, const Rig& rig)
   for (std::size_t i = 0; i < rig.radars.size(); ++i) {
     EkfRioRadarOptions ro = options.radar;
     ro.ransac_seed += static_cast<int>(i);
-    frontends_.emplace_back(ro);
+    frontends_.emplace_back(ro, options.yaw_aiding.enabled);  // the aid gates on the inliers' SNR
     moving_confirmations_.emplace_back();
     radars_.push_back({rig.radars[i].T_br, options.t_d_0});
   }
   base_dim_ = kNav + kPerRadar * static_cast<int>(rig.radars.size());
   gate_chi2_ =
-      options.outlier_percentil_radar > 0.001 ? chi2Quantile3(1.0 - options.outlier_percentil_radar) : 0.0;
-  gate_chi2_slow_ = gate_chi2_ > 0.0 ? chi2Quantile3(1.0 - options.outlier_percentil_radar /
-                                                               options.outlier_percentil_radar_slow_divisor)
+      options.outlier_percentil_radar > 0.001 ? chi2Quantile(3, 1.0 - options.outlier_percentil_radar) : 0.0;
+  gate_chi2_slow_ = gate_chi2_ > 0.0 ? chi2Quantile(3, 1.0 - options.outlier_percentil_radar /
+                                                                 options.outlier_percentil_radar_slow_divisor)
                                      : 0.0;
   if (options.yaw_aiding.enabled) {
     yaw_aid_.emplace(options.yaw_aiding);
     // x_rio updateWithOutlierRejection: no gate at a percentile of 1e-5 or less.
     const double p = options.yaw_aiding.outlier_percentil;
-    yaw_gate_chi2_ = p > 1e-5 ? chi2Quantile1(1.0 - p) : 0.0;
+    yaw_gate_chi2_ = p > 1e-5 ? chi2Quantile(1, 1.0 - p) : 0.0;
   }
   // (A run config resolves "auto" before the estimator is made: estimatorSettingsFor.)
   if (options.published_defaults == "x_rio")

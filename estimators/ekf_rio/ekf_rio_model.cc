@@ -159,8 +159,10 @@ Rig radarFrameRig() {
 
 }  // namespace
 
-RioRadarFrontend::RioRadarFrontend(const EkfRioRadarOptions& options)
-    : options_(options), solver_(solverOptions(options), radarFrameRig()) {}
+RioRadarFrontend::RioRadarFrontend(const EkfRioRadarOptions& options, bool with_intensities)
+    : options_(options),
+      with_intensities_(with_intensities),
+      solver_(solverOptions(options), radarFrameRig()) {}
 
 RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* stats,
                                             const Eigen::Matrix3d& R_level_r) {
@@ -210,7 +212,7 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
     for (const RadarPoint& p : gated_.points)
       if (std::abs(p.doppler) < options_.thresh_zero_velocity) {
         out.inliers_r.push_back(p.p_r.cast<float>());
-        out.inliers_intensity.push_back(static_cast<float>(p.intensity));
+        if (with_intensities_) out.inliers_intensity.push_back(static_cast<float>(p.intensity));
       }
     return out;
   }
@@ -242,6 +244,7 @@ RioRadarVelocity RioRadarFrontend::estimate(const RadarScan& scan, RunStats* sta
     out.cov.diagonal() += options_.sigma_offset.cwiseAbs2();
   }
   out.inliers_r = std::move(res.inliers_b);
+  if (!with_intensities_) return out;
   // The solver returns inlier positions (its "body" is the radar frame): their intensities by match.
   out.inliers_intensity.reserve(out.inliers_r.size());
   for (const Eigen::Vector3f& q : out.inliers_r) {

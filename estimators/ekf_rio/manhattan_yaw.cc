@@ -69,7 +69,7 @@ ManhattanYawAid::ManhattanYawAid(const ManhattanYawOptions& options)
 
 std::optional<std::vector<Eigen::Vector3d>> ManhattanYawAid::filtered(
     const std::vector<Detection>& inliers, const Eigen::Matrix3d& R_wb, const Eigen::Vector3d& v_w,
-    const Eigen::Matrix3d& R_br, std::vector<Eigen::Vector3d>* p_body) const {
+    const Eigen::Matrix3d& R_br, std::vector<Eigen::Vector3d>* kept_p_r) const {
   if (!(v_w.head<2>().norm() > options_.min_v_xy)) return std::nullopt;
   std::vector<Eigen::Vector3d> out;
   const double ele_max = options_.elevation_thresh_deg * kRadPerDeg;
@@ -87,7 +87,7 @@ std::optional<std::vector<Eigen::Vector3d>> ManhattanYawAid::filtered(
         std::abs(v_w.y()) > options_.min_v_xy && std::abs(std::atan2(b.y(), b.x())) < M_PI / 3.0;
     if (!(along_x || along_y)) continue;
     out.push_back(n);
-    if (p_body) p_body->push_back(d.p_r);
+    if (kept_p_r) kept_p_r->push_back(d.p_r);
   }
   return out;
 }

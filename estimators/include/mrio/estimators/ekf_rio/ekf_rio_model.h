@@ -120,7 +120,7 @@ struct RioRadarVelocity {
   Eigen::Vector3d sigma = Eigen::Vector3d::Zero();  ///< per-axis standard deviation used as R
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();    ///< R, radar frame (diag(sigma^2) unless full)
   std::vector<Eigen::Vector3f> inliers_r;           ///< inlier positions, radar frame
-  std::vector<float> inliers_intensity;             ///< their intensities (SNR), in the same order
+  std::vector<float> inliers_intensity;             ///< their intensities (SNR), if asked for
   int n_valid = 0;                                  ///< points through the gates
   bool ok() const { return status == Status::kOk || status == Status::kZeroVelocity; }
 };
@@ -128,13 +128,15 @@ const char* toString(RioRadarVelocity::Status s);
 
 class RioRadarFrontend {
  public:
-  explicit RioRadarFrontend(const EkfRioRadarOptions& options);  ///< throws if invalid
+  /// with_intensities: also fill RioRadarVelocity::inliers_intensity. Throws if invalid.
+  explicit RioRadarFrontend(const EkfRioRadarOptions& options, bool with_intensities = false);
   /// R_level_r: world axes from the radar's, the clone's R_wb R_br (used by filter_z_level).
   RioRadarVelocity estimate(const RadarScan& scan, RunStats* stats,
                             const Eigen::Matrix3d& R_level_r = Eigen::Matrix3d::Identity());
 
  private:
   EkfRioRadarOptions options_;
+  bool with_intensities_;
   EgoVelocitySolver solver_;
   RadarScan gated_;
 };

@@ -59,13 +59,13 @@ class ManhattanYawAid {
     Eigen::Vector3d p_r;
     Eigen::Matrix3d R_wb;
   };
-  /// The detections that qualify (world directions of their rotation-only body vectors), or none
-  /// when the robot is too slow.
+  /// The detections that qualify (world directions of their rotation-only body vectors; their
+  /// radar-frame positions into kept_p_r if given), or none when the robot is too slow.
   std::optional<std::vector<Eigen::Vector3d>> filtered(const std::vector<Detection>& inliers,
                                                        const Eigen::Matrix3d& R_wb,
                                                        const Eigen::Vector3d& v_w,
                                                        const Eigen::Matrix3d& R_br,
-                                                       std::vector<Eigen::Vector3d>* p_body) const;
+                                                       std::vector<Eigen::Vector3d>* kept_p_r) const;
   void tryInitialize(const std::vector<Eigen::Matrix3d>& R_br_by_radar);
 
   static constexpr std::size_t kMaxCandidates = 20000;
