@@ -426,8 +426,10 @@ void MrioEkf::processSlot() {
   if (quiet && (standstill.velocity || !settled)) {
     const double rate_sigma = standstillGyroSigma();
     if (record_slots_ && !slot_records_.empty()) {
-      slot_records_.back().terms.zero_rate_sample_sigma = rate_sigma;
-      slot_records_.back().terms.quiet = true;
+      SlotTerms& terms = slot_records_.back().terms;
+      terms.zero_rate_sample_sigma = rate_sigma;
+      terms.quiet = true;
+      terms.standstill_age_s = standstill_.staticDuration(t_filter_);
     }
     if (gyro_count_ > 0)
       rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_), {gyro_sum_, gyro_count_, rate_sigma});

@@ -154,7 +154,8 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
 
   if (slots_.empty()) {
     s.first = true;
-    s.static_since = input.t;
+    // A run that starts standing: the standstill began before the first slot, as the front end saw.
+    s.static_since = input.t - (input.terms.quiet ? fromSeconds(input.terms.standstill_age_s) : 0);
   } else {
     Slot& prev = slots_.back();
     s.static_since = prev.in.terms.quiet ? prev.static_since : input.t;

@@ -18,6 +18,7 @@
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
 #include "mrio/estimators/factory/factory.h"
+#include "mrio/estimators/mrio_ekf/mrio_ekf.h"
 
 namespace mrio {
 namespace {
@@ -438,6 +439,42 @@ double numberAfter(const std::string& text, const std::string& key) {
   const std::size_t at = text.find(key);
   if (at == std::string::npos) return std::nan("");
   return std::stod(text.substr(at + key.size()));
+}
+
+// A back end sees only the slots after the front end's initialisation. When the recording starts at
+// rest, the front end's records say how long the standstill has lasted (SlotTerms::standstill_age_s),
+// so the window does not take the first slot for its start. Here the data start at rest at t = 0:
+// every quiet slot before the robot moves carries an age of its time since the data began, to the
+// detector's window.
+TEST(MrioEkf, SlotRecordsSayHowLongTheStandstillHasLasted) {
+  CircleRun run;
+  run.t_static = 4.0;
+  run.end = 6.0;
+  SimOptions so;
+  const Rig rig = fourRadarRig(so.T_bi);
+  MrioEkf ekf(defaultMrioEkfOptions(), rig);
+  ekf.setRecordSlots(true);
+  for (const Event& e : simulate(run, rig, so)) {
+    if (e.is_imu) {
+      ekf.addImu(e.imu);
+    } else {
+      ekf.addRadarScan(e.scan);
+    }
+  }
+  ekf.finish();
+  const Timestamp t0 = fromSeconds(1000.0);
+  int quiet_at_rest = 0;
+  double first_age = -1.0;
+  for (const MrioEkf::SlotRecord& rec : ekf.takeSlotRecords()) {
+    const double t = toSeconds(rec.t - t0);
+    if (!rec.terms.quiet || t > run.t_static) continue;
+    ++quiet_at_rest;
+    if (first_age < 0.0) first_age = rec.terms.standstill_age_s;
+    EXPECT_NEAR(rec.terms.standstill_age_s, t, 0.45) << "slot at " << t << " s";
+  }
+  EXPECT_GT(quiet_at_rest, 20);
+  // The first quiet slot comes after the initialisation (init_static_s = 0.5 s of standstill).
+  EXPECT_GE(first_age, defaultMrioEkfOptions().standstill.init_static_s);
 }
 
 TEST(MrioEkf, RunSummarySaysHowWellStandstillsCalibratedTheHeading) {

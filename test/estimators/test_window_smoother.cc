@@ -560,6 +560,30 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   EXPECT_TRUE(last.q_wb.coeffs().allFinite());
 }
 
+// Adds the slot `in` of a rig at rest: every radar sees 12 static points (Doppler noise
+// `doppler_sigma` only), and unless it is the first, the 20 IMU samples (200 Hz) since the last slot.
+template <class ImuAt>
+void addRestingSlot(SlidingWindow& w, const Rig& rig, SlotInput in, bool with_imu, const ImuAt& imuAt,
+                    double doppler_sigma, std::mt19937& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int r = 0; r < static_cast<int>(rig.radars.size()); ++r) {
+    WindowScan scan;
+    scan.radar_id = r;
+    scan.omega_m_b = in.imu.gyro_b;
+    for (int i = 0; i < 12; ++i) {
+      const Vec3 h = Vec3(n(rng), n(rng), 0.3 * n(rng)).normalized();
+      scan.points.push_back({h, doppler_sigma * n(rng)});
+    }
+    in.scans.push_back(std::move(scan));
+  }
+  std::vector<BodyImu> imu;
+  const double t = toSeconds(in.t);
+  if (with_imu)
+    for (int j = 1; j <= 20; ++j) imu.push_back(imuAt(t - 0.1 + j * 0.005));
+  w.addSlot(std::move(in), imu);
+  w.update();
+}
+
 // At rest the gyro reads its bias. A robot still rolling to a stop is quiet (no turn) before it is
 // static (its specific force settled, zero velocity taken), and as in the front end its quiet slots
 // calibrate the gyro once the quiet outlasts them by the lookahead (0.6 s) and a zero velocity has
@@ -583,7 +607,6 @@ TEST(SlidingWindow, QuietSlotsCalibrateTheGyroBeforeTheStandstillSettles) {
     o.max_solve_time_s = 10.0;
     SlidingWindow w(o, rig);
     std::mt19937 rng(5);
-    std::normal_distribution<double> n(0.0, 1.0);
     const int slots = 40;
     for (int k = 0; k < slots; ++k) {
       const double t = k * 0.1;
@@ -596,21 +619,7 @@ TEST(SlidingWindow, QuietSlotsCalibrateTheGyroBeforeTheStandstillSettles) {
       if (!w.empty()) in.guess.gyro_bias = w.newest().gyro_bias;
       in.is_static = k >= slots - 5;
       in.terms.quiet = quiet_before_static || in.is_static;
-      for (int r = 0; r < static_cast<int>(rig.radars.size()); ++r) {
-        WindowScan scan;
-        scan.radar_id = r;
-        scan.omega_m_b = in.imu.gyro_b;
-        for (int i = 0; i < 12; ++i) {
-          const Vec3 h = Vec3(n(rng), n(rng), 0.3 * n(rng)).normalized();
-          scan.points.push_back({h, 0.03 * n(rng)});  // a static rig: only noise
-        }
-        in.scans.push_back(std::move(scan));
-      }
-      std::vector<BodyImu> imu;
-      if (k > 0)
-        for (int j = 1; j <= 20; ++j) imu.push_back(imuAt(t - 0.1 + j * 0.005));
-      w.addSlot(std::move(in), imu);
-      w.update();
+      addRestingSlot(w, rig, std::move(in), k > 0, imuAt, 0.03, rng);
     }
     return Vec3(w.newest().gyro_bias - b_g);
   };
@@ -619,6 +628,55 @@ TEST(SlidingWindow, QuietSlotsCalibrateTheGyroBeforeTheStandstillSettles) {
             << static_only.transpose() << " rad/s\n";
   EXPECT_LT(quiet.norm(), 2e-4);
   EXPECT_GT(static_only.norm(), 5.0 * quiet.norm());
+}
+
+// A recording that starts with the robot at rest: its standstill began before the window's first
+// slot, and the front end says how long before (SlotTerms::standstill_age_s). The settling time
+// then does not hold back the first slots' gyro samples, as it does not in the front end: over
+// 1.4 s of slots 8 calibrate instead of 1, and the yaw-rate bias comes out sqrt(8) times closer
+// (RMS over 40 noise draws; measured ratio 3.0, sqrt(8) = 2.8 expected). Taking the age as zero, or with the
+// wrong sign, leaves one slot and fails the ratio.
+TEST(SlidingWindow, AStandstillThatBeganBeforeTheFirstSlotCalibratesFromItsStart) {
+  const Rig rig = sixRadarRig();
+  const Vec3 b_g(0.002, -0.0015, 0.012);
+  const auto run = [&](double age_s, unsigned seed) {
+    WindowOptions o;
+    o.max_solve_time_s = 10.0;
+    SlidingWindow w(o, rig);
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> n(0.0, 1.0);
+    const auto imuAt = [&](double t) {
+      BodyImu s;
+      s.t = fromSeconds(t);
+      s.accel_b = -gravityWorld();
+      s.gyro_b = b_g + 0.002 * Vec3(n(rng), n(rng), n(rng));
+      return s;
+    };
+    for (int k = 0; k < 15; ++k) {
+      const double t = k * 0.1;
+      SlotInput in;
+      in.t = fromSeconds(t);
+      in.imu = imuAt(t);
+      in.guess.t = in.t;
+      if (!w.empty()) in.guess.gyro_bias = w.newest().gyro_bias;
+      in.is_static = true;
+      in.terms.quiet = true;
+      in.terms.standstill_age_s = age_s + t;
+      addRestingSlot(w, rig, std::move(in), k > 0, imuAt, 0.0, rng);
+    }
+    w.solve();
+    return w.newest().gyro_bias.z() - b_g.z();
+  };
+  double sq_from_start = 0.0, sq_from_first_slot = 0.0;
+  for (unsigned seed = 1; seed <= 40; ++seed) {
+    sq_from_start += std::pow(run(2.0, seed), 2);
+    sq_from_first_slot += std::pow(run(0.0, seed), 2);
+  }
+  const double ratio = std::sqrt(sq_from_first_slot / sq_from_start);
+  std::cout << "yaw-rate bias RMS: standstill from before the first slot " << std::sqrt(sq_from_start / 40)
+            << " rad/s, from the first slot " << std::sqrt(sq_from_first_slot / 40) << " rad/s (ratio "
+            << ratio << ")\n";
+  EXPECT_GT(ratio, 1.8);
 }
 
 }  // namespace

@@ -12,6 +12,9 @@ struct SlotTerms {
   /// IMU quiet and the radar not moving: the gyro may calibrate here, even while the robot still
   /// rolls to a stop and takes no zero velocity yet (the state's is_static).
   bool quiet = false;
+  /// [s] while quiet: how long the front end's detector had seen the rig still, so a back end whose
+  /// first slot falls inside a standstill knows it began before that slot (the recording's start).
+  double standstill_age_s = 0.0;
   /// > 0: the barometric height Stage II took at this slot, baro_z [m], with this sigma [m]
   double baro_sigma = 0.0;
   double baro_z = 0.0;

@@ -90,8 +90,10 @@ class SlidingWindow {
     std::unique_ptr<ImuPreintegration> imu_to_next;       ///< from this slot to the next (keeps its samples)
     Eigen::Vector3d gyro_mean = Eigen::Vector3d::Zero();  ///< raw gyro since the previous slot
     int gyro_count = 0;
-    bool first = false;          ///< carries the start-of-run prior
-    Timestamp static_since = 0;  ///< first slot of the standstill run ending here (if static)
+    bool first = false;  ///< carries the start-of-run prior
+    /// Start of the quiet run ending here: its first slot's time, or for the run's first slot when the
+    /// recording starts at rest, where the front end saw the standstill begin.
+    Timestamp static_since = 0;
   };
   const std::deque<Slot>& slots() const { return slots_; }
 
