@@ -13,6 +13,7 @@
 # Extra groups (only when named in --groups):
 #   calm-loop, calm-slope      the same with a calmer gyro (bias walk 2e-6 rad/s/sqrt(s)) and static
 #                              clutter removal off, so a standing robot still sees its walls
+#   indep-vn100-loop, indep-vn100-slope  the second simulator with its VN-100 IMU
 # Needs a built build/tools/mrio (or --mrio) and, for the indep-* groups, Debian's python3-numpy and
 # python3-rosbag (tools/scripts/install_deps.sh installs both).
 set -euo pipefail
@@ -23,7 +24,7 @@ ESTIMATORS="mrio-ekf,mrio-window,ekf-rio,dead-reckoning"
 CONFIG=""
 OUT="accuracy_bench"
 MRIO="$ROOT/build/tools/mrio"
-usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --seeds) SEEDS="$2"; shift 2 ;;
@@ -53,6 +54,9 @@ simulate() {
     slope-vn100) "$MRIO" sim -s slope --imu vn100 --seed "$seed" --out "$bag" ;;
     indep-loop) "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario loop --seed "$seed" -o "$bag" ;;
     indep-slope) "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario slope --seed "$seed" -o "$bag" ;;
+    indep-vn100-loop | indep-vn100-slope)
+      "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario "${group#indep-vn100-}" --seed "$seed" \
+        --imu vn100 -o "$bag" ;;
     calm-loop | calm-slope)
       "$PY" "$ROOT/tools/scripts/independent_sim.py" --scenario "${group#calm-}" --seed "$seed" \
         --gyro-bias-walk 2e-6 --clutter-removal off -o "$bag" ;;
@@ -63,7 +67,8 @@ status=0
 IFS=',' read -r -a groups <<<"$GROUPS_ARG"
 for group in "${groups[@]}"; do
   case "$group" in
-    loop-pixhawk | loop-vn100 | slope-pixhawk | slope-vn100 | indep-loop | indep-slope | calm-loop | calm-slope) ;;
+    loop-pixhawk | loop-vn100 | slope-pixhawk | slope-vn100 | indep-loop | indep-slope | calm-loop | calm-slope | \
+      indep-vn100-loop | indep-vn100-slope) ;;
     *) echo "accuracy_bench: unknown group '$group' (see --help)" >&2; exit 2 ;;
   esac
 done
