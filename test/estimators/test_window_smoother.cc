@@ -634,8 +634,8 @@ TEST(SlidingWindow, QuietSlotsCalibrateTheGyroBeforeTheStandstillSettles) {
 // slot, and the front end says how long before (SlotTerms::standstill_age_s). The settling time
 // then does not hold back the first slots' gyro samples, as it does not in the front end: over
 // 1.4 s of slots 8 calibrate instead of 1, and the yaw-rate bias comes out sqrt(8) times closer
-// (RMS over 40 noise draws; measured ratio 3.0, sqrt(8) = 2.8 expected). Taking the age as zero, or with the
-// wrong sign, leaves one slot and fails the ratio.
+// (RMS over 40 noise draws; measured ratio 3.0, sqrt(8) = 2.8 expected). Taking the age as zero
+// leaves one slot, with the wrong sign none: both fail the ratio.
 TEST(SlidingWindow, AStandstillThatBeganBeforeTheFirstSlotCalibratesFromItsStart) {
   const Rig rig = sixRadarRig();
   const Vec3 b_g(0.002, -0.0015, 0.012);
