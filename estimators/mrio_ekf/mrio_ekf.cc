@@ -425,14 +425,14 @@ void MrioEkf::processSlot() {
   // a zero velocity is taken; a refused one, or the end of the quiet, drops them.
   if (quiet && (standstill.velocity || !settled)) {
     const double rate_sigma = standstillGyroSigma();
+    const double standstill_age_s = standstill_.staticDuration(t_filter_);
     if (record_slots_ && !slot_records_.empty()) {
       SlotTerms& terms = slot_records_.back().terms;
       terms.zero_rate_sample_sigma = rate_sigma;
       terms.quiet = true;
-      terms.standstill_age_s = standstill_.staticDuration(t_filter_);
+      terms.standstill_age_s = standstill_age_s;
     }
-    if (gyro_count_ > 0)
-      rate_slots_.add(t_slot, standstill_.staticDuration(t_filter_), {gyro_sum_, gyro_count_, rate_sigma});
+    if (gyro_count_ > 0) rate_slots_.add(t_slot, standstill_age_s, {gyro_sum_, gyro_count_, rate_sigma});
     if (standstill.velocity) standstill.rate = applyPendingRates(t_filter_);
   } else {
     stats_.count("standstill/rate_slots_dropped", static_cast<std::int64_t>(rate_slots_.drop()));

@@ -274,19 +274,24 @@ const MrioEkfOptions& defaultMrioEkfOptions() {
   return o;
 }
 
+/// Feeds the simulated events to the estimator in time order, then finishes it.
+void play(Estimator& est, const std::vector<Event>& events) {
+  for (const Event& e : events) {
+    if (e.is_imu) {
+      est.addImu(e.imu);
+    } else {
+      est.addRadarScan(e.scan);
+    }
+  }
+  est.finish();
+}
+
 RunResult runSettings(const std::string& estimator, const EstimatorSettings& settings, const Motion& run,
                       const SimOptions& so, const Rig& rig, double t_moving = 3.0) {
   std::unique_ptr<Estimator> est = createEstimator(estimator, settings, rig);
   EXPECT_EQ(est->name(), estimator);
   RunResult res;
-  for (const Event& e : simulate(run, rig, so)) {
-    if (e.is_imu) {
-      est->addImu(e.imu);
-    } else {
-      est->addRadarScan(e.scan);
-    }
-  }
-  est->finish();
+  play(*est, simulate(run, rig, so));
   res.outputs = est->takeOutputs();
   res.notes = est->notes();
   res.stats = est->stats();
@@ -454,14 +459,7 @@ TEST(MrioEkf, SlotRecordsSayHowLongTheStandstillHasLasted) {
   const Rig rig = fourRadarRig(so.T_bi);
   MrioEkf ekf(defaultMrioEkfOptions(), rig);
   ekf.setRecordSlots(true);
-  for (const Event& e : simulate(run, rig, so)) {
-    if (e.is_imu) {
-      ekf.addImu(e.imu);
-    } else {
-      ekf.addRadarScan(e.scan);
-    }
-  }
-  ekf.finish();
+  play(ekf, simulate(run, rig, so));
   const Timestamp t0 = fromSeconds(1000.0);
   int quiet_at_rest = 0;
   double first_age = -1.0;
