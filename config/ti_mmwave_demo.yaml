@@ -28,6 +28,12 @@ radars:
       outer_radius: 10.0
 estimator: mrio-ekf
 estimators:
+  mrio_window:
+    # The radar's pitch (about its own y axis) calibrated online, from a 1 deg start prior. Without
+    # the barometer every estimator drifts 1.3 m down over this 24 m walk: the radar reads a climb,
+    # as a radar pitched by ~3 deg does; ekf-rio's online calibration moves the pitch the same way.
+    # Off by default (estimators/README.md, session 24).
+    radar_rotation_sigma: [0.0, 0.0175, 0.0]
   mrio_ekf:
     stage2:
       mode: 3d   # handheld: the rig pitches and rolls

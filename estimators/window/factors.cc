@@ -195,8 +195,15 @@ bool ImuFactor::Evaluate(double const* const* parameters, double* residuals, dou
 // ---------------------------------------------------------------- Doppler
 
 DopplerScanFactor::DopplerScanFactor(std::vector<Point> points, const Vec3& p_br, const Vec3& omega_m_b,
-                                     const Vec3& velocity_offset_b, double sigma, const RowLoss& loss)
-    : points_(std::move(points)), p_br_(p_br), inv_sigma_(1.0 / sigma), loss_(loss) {
+                                     const Vec3& velocity_offset_b, double sigma, const RowLoss& loss,
+                                     bool calibrated)
+    : points_(std::move(points)),
+      p_br_(p_br),
+      omega_m_b_(omega_m_b),
+      velocity_offset_b_(velocity_offset_b),
+      inv_sigma_(1.0 / sigma),
+      loss_(loss),
+      calibrated_(calibrated) {
   const Vec3 lever_velocity = omega_m_b.cross(p_br);
   offset_.reserve(points_.size());
   h_cross_p_.reserve(points_.size());
@@ -206,6 +213,7 @@ DopplerScanFactor::DopplerScanFactor(std::vector<Point> points, const Vec3& p_br
   }
   set_num_residuals(static_cast<int>(points_.size()));
   mutable_parameter_block_sizes()->assign({kPoseSize, kSpeedBiasSize});
+  if (calibrated_) mutable_parameter_block_sizes()->push_back(3);
 }
 
 bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residuals,
@@ -214,11 +222,26 @@ bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residu
   const Eigen::Map<const Vec3> v_w(parameters[1]), b_g(parameters[1] + 6);
   const Vec3 u = R.transpose() * v_w;
   const int n = static_cast<int>(points_.size());
+  // With the rotation calibrated every direction turns by Exp(phi); Exp(phi + e) = Exp(J_l e) Exp(phi).
+  Mat3 R_cal = Mat3::Identity(), J_l = Mat3::Identity();
+  if (calibrated_) {
+    const Eigen::Map<const Vec3> phi(parameters[2]);
+    R_cal = expSO3(phi);
+    J_l = rightJacobianSO3(-phi);
+  }
+  const Vec3 lever_velocity = omega_m_b_.cross(p_br_);
+  const Vec3 v_radar = u + velocity_offset_b_ + (omega_m_b_ - b_g).cross(p_br_);
   Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent> J_pose;
   if (jacobians && jacobians[0]) J_pose.setZero(n, PoseManifold::kTangent);
   for (int k = 0; k < n; ++k) {
-    const Vec3& h = points_[k].h_b;
-    const double r = (offset_[k] + h.dot(u) + b_g.dot(h_cross_p_[k])) * inv_sigma_;
+    Vec3 h = points_[k].h_b, h_cross_p = h_cross_p_[k];
+    double offset = offset_[k];
+    if (calibrated_) {
+      h = R_cal * h;
+      h_cross_p = h.cross(p_br_);
+      offset = points_[k].doppler + h.dot(velocity_offset_b_ + lever_velocity);
+    }
+    const double r = (offset + h.dot(u) + b_g.dot(h_cross_p)) * inv_sigma_;
     double w;
     residuals[k] = loss_.apply(r, &w);
     if (!jacobians) continue;
@@ -229,8 +252,11 @@ bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residu
       Eigen::Map<Eigen::Matrix<double, 1, kSpeedBiasSize>> row(jacobians[1] + k * kSpeedBiasSize);
       row.setZero();
       row.head<3>() = s * (R * h).transpose();
-      row.tail<3>() = s * h_cross_p_[k].transpose();
+      row.tail<3>() = s * h_cross_p.transpose();
     }
+    // dh = (J_l e) x h: d(h . v)/de = (h x v)^T J_l.
+    if (calibrated_ && jacobians[2])
+      Eigen::Map<Eigen::RowVector3d>(jacobians[2] + 3 * k) = s * h.cross(v_radar).transpose() * J_l;
   }
   if (jacobians && jacobians[0]) liftPoseJacobian(J_pose, parameters[0], jacobians[0]);
   return true;
@@ -242,8 +268,15 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
   const Eigen::Map<const Vec3> b_g(speed_bias + 6);
   Eigen::Matrix<double, 6, 1> x;
   x << u, b_g;
-  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
-  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  int rotations = 0;
+  for (const Scan& scan : scans) rotations = std::max(rotations, scan.rotation_block + 1);
+  const int dim = 6 + 3 * rotations;
+  // The [u; b_g] part accumulated at fixed size (the hot loop), the rotations' rows and their
+  // coupling to it beside it; assembled into one information matrix afterwards.
+  Eigen::Matrix<double, 6, 6> info6 = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> g6 = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::MatrixXd info = Eigen::MatrixXd::Zero(dim, dim);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(dim);
   const double inv_sigma = 1.0 / model.sigma;
   const double sa2 = model.azimuth_sigma * model.azimuth_sigma,
                se2 = model.elevation_sigma * model.elevation_sigma;
@@ -255,36 +288,62 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
     Eigen::Matrix<double, 6, 3> M;
     M << Mat3::Identity(), -skew(scan.p_br);
     const Vec3 v_radar = u + scan.velocity_offset_b + (scan.omega_m_b - b_g).cross(scan.p_br);
+    const bool calibrated = scan.rotation_block >= 0;
+    const Mat3 R_cal = calibrated ? expSO3(scan.rotation) : Mat3::Identity();
+    const Mat3 J_l = calibrated ? rightJacobianSO3(-scan.rotation) : Mat3::Identity();
+    Eigen::Matrix<double, 6, 3> cross = Eigen::Matrix<double, 6, 3>::Zero();  // sum w a e^T
+    Mat3 info_rot = Mat3::Zero();
+    Vec3 g_rot = Vec3::Zero();
     Mat3 T_sum = Mat3::Zero();  // weighted direction-noise covariances of this scan's points
     for (const DopplerScanFactor::Point& pt : *scan.points) {
+      const Vec3 h = calibrated ? Vec3(R_cal * pt.h_b) : pt.h_b;
       Eigen::Matrix<double, 6, 1> a;
-      a << pt.h_b, pt.h_b.cross(scan.p_br);
+      a << h, h.cross(scan.p_br);
       a *= inv_sigma;
       double doppler = pt.doppler;
       if (pt.bin > 0.0) {
-        const double ta = pt.t_az_b.dot(v_radar), te = pt.t_el_b.dot(v_radar);
+        const Vec3 t_az = calibrated ? Vec3(R_cal * pt.t_az_b) : pt.t_az_b;
+        const Vec3 t_el = calibrated ? Vec3(R_cal * pt.t_el_b) : pt.t_el_b;
+        const double ta = t_az.dot(v_radar), te = t_el.dot(v_radar);
         const double s = std::sqrt(model.bin_sigma * model.bin_sigma + sa2 * ta * ta + se2 * te * te);
-        const double mu = -pt.h_b.dot(v_radar);
+        const double mu = -h.dot(v_radar);
         doppler = binnedDopplerMean(pt.doppler, pt.bin, mu, s);
         if (pt.zero_bin_removed) doppler += zeroBinSelectionShift(0.0, pt.bin, mu, s);
       }
-      const double c = (doppler + pt.h_b.dot(scan.velocity_offset_b + lever_velocity)) * inv_sigma;
+      double c = (doppler + h.dot(scan.velocity_offset_b + lever_velocity)) * inv_sigma;
       const double w = loss.weight(c + a.dot(x));
-      info.noalias() += w * a * a.transpose();
+      info6.noalias() += w * a * a.transpose();
       // Points without tangents (unknown angle noise) get neither half of the correction.
       const bool correct = eiv && (pt.t_az_b.squaredNorm() > 0.0 || pt.t_el_b.squaredNorm() > 0.0);
       if (correct)
         T_sum.noalias() +=
             w * (sa2 * pt.t_az_b * pt.t_az_b.transpose() + se2 * pt.t_el_b * pt.t_el_b.transpose());
-      g.noalias() += (w * c * (correct ? shrink : 1.0)) * a;
+      if (calibrated) {
+        // The row in the rotation, linearised here: r ~ c + a^T x + e^T (phi - phi0).
+        const Vec3 e = (J_l.transpose() * h.cross(v_radar)) * inv_sigma;
+        c -= e.dot(scan.rotation);
+        cross.noalias() += w * a * e.transpose();
+        info_rot.noalias() += w * e * e.transpose();
+        g_rot.noalias() += (w * c) * e;
+      }
+      g6.noalias() += (w * c * (correct ? shrink : 1.0)) * a;
     }
-    if (eiv) info.noalias() -= (inv_sigma * inv_sigma) * M * T_sum * M.transpose();
+    if (eiv) info6.noalias() -= (inv_sigma * inv_sigma) * M * T_sum * M.transpose();
+    if (calibrated) {
+      const int o = 6 + 3 * scan.rotation_block;
+      info.block<6, 3>(0, o) += cross;
+      info.block<3, 6>(o, 0) += cross.transpose();
+      info.block<3, 3>(o, o) += info_rot;
+      g.segment<3>(o) += g_rot;
+    }
   }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(info);
+  info.topLeftCorner<6, 6>() += info6;
+  g.head<6>() += g6;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(info);
   const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
-  U_.setZero();
-  d_.setZero();
-  for (int i = 0; i < 6; ++i) {
+  U_.setZero(dim, dim);
+  d_.setZero(dim);
+  for (int i = 0; i < dim; ++i) {
     const double l = es.eigenvalues()(i);
     if (!(l > floor && l > 0.0)) continue;
     const double s = std::sqrt(l);
@@ -292,6 +351,9 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
     d_(i) = es.eigenvectors().col(i).dot(g) / s;
     ++rank_;
   }
+  set_num_residuals(dim);
+  mutable_parameter_block_sizes()->assign({kPoseSize, kSpeedBiasSize});
+  for (int k = 0; k < rotations; ++k) mutable_parameter_block_sizes()->push_back(3);
 }
 
 bool SlotDopplerFactor::Evaluate(double const* const* parameters, double* residuals,
@@ -299,21 +361,28 @@ bool SlotDopplerFactor::Evaluate(double const* const* parameters, double* residu
   const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
   const Eigen::Map<const Vec3> v_w(parameters[1]), b_g(parameters[1] + 6);
   const Vec3 u = R.transpose() * v_w;
-  Eigen::Matrix<double, 6, 1> x;
-  x << u, b_g;
-  Eigen::Map<Eigen::Matrix<double, 6, 1>>{residuals} = U_ * x + d_;
+  const int dim = static_cast<int>(d_.size());
+  const int rotations = (dim - 6) / 3;
+  Eigen::VectorXd x(dim);
+  x << u, b_g, Eigen::VectorXd::Zero(dim - 6);
+  for (int k = 0; k < rotations; ++k) x.segment<3>(6 + 3 * k) = Eigen::Map<const Vec3>(parameters[2 + k]);
+  Eigen::Map<Eigen::VectorXd>{residuals, dim} = U_ * x + d_;
   if (!jacobians) return true;
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   if (jacobians[0]) {
-    TangentJacobian<6> J = TangentJacobian<6>::Zero();
+    Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent> J =
+        Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent>::Zero(dim, PoseManifold::kTangent);
     J.leftCols<3>() = U_.leftCols<3>() * skew(u);
     liftPoseJacobian(J, parameters[0], jacobians[0]);
   }
   if (jacobians[1]) {
-    Eigen::Map<Eigen::Matrix<double, 6, kSpeedBiasSize, Eigen::RowMajor>> J(jacobians[1]);
+    Eigen::Map<RowMajor> J(jacobians[1], dim, kSpeedBiasSize);
     J.setZero();
     J.leftCols<3>() = U_.leftCols<3>() * R.transpose();
-    J.rightCols<3>() = U_.rightCols<3>();
+    J.rightCols<3>() = U_.middleCols<3>(3);
   }
+  for (int k = 0; k < rotations; ++k)
+    if (jacobians[2 + k]) Eigen::Map<RowMajor>(jacobians[2 + k], dim, 3) = U_.middleCols<3>(6 + 3 * k);
   return true;
 }
 

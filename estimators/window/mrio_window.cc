@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "mrio/core/conventions.h"
+#include "mrio/core/so3.h"
 #include "mrio/core/time.h"
 #include "mrio/estimators/common/doppler_bins.h"
 
@@ -226,6 +228,20 @@ std::vector<std::string> MrioWindow::notes() const {
         "heading and biases keep their information. Long drives without a standstill: stop more often",
         re.size(), times.c_str(), window_options_.reanchor_position_sigma);
     notes.emplace_back(buf);
+  }
+  if (window_.calibratesRadars()) {
+    // The online calibration's result against the rig's extrinsic: what a user would copy back.
+    for (std::size_t r = 0; r < rig_.radars.size(); ++r) {
+      const Eigen::Matrix3d dR = expSO3(window_.radarRotation(r));
+      const Eigen::Vector3d sigma = window_.radarRotationSigma(r) / kRadPerDeg;
+      char buf[400];
+      std::snprintf(buf, sizeof buf,
+                    "window: rotation of radar %s after online calibration (body frame, R_br = dR "
+                    "R_br,configured): roll/pitch/yaw [%.3f, %.3f, %.3f] deg, sigma [%.3f, %.3f, %.3f] deg",
+                    rig_.radars[r].name.c_str(), rollOf(dR) / kRadPerDeg, pitchOf(dR) / kRadPerDeg,
+                    yawOf(dR) / kRadPerDeg, sigma.x(), sigma.y(), sigma.z());
+      notes.emplace_back(buf);
+    }
   }
   if (batch_solve_s_) {
     char buf[120];

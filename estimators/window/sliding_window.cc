@@ -3,6 +3,8 @@
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 
+#include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -21,6 +23,8 @@ using BlockList = std::vector<std::vector<int>>;
 
 // Block indices of a slot's own factors (the marginalisation puts the next slot's after them).
 constexpr int kPose = 0, kSpeedBias = 1, kRate = 2, kBaro = 3;
+// Radar r's rotation (shared by every slot) is kind kRadarRotation + r.
+constexpr int kRadarRotation = 4;
 
 // The per-solve gauge (gauge: oldest_slot) holds what nothing observes; stiff compared with any
 // measurement in the window.
@@ -128,6 +132,55 @@ SlidingWindow::SlidingWindow(const WindowOptions& options, const Rig& rig)
     doppler_model_.elevation_sigma = options_.front_end.ego_velocity.elevation_sigma;
   }
   doppler_model_.bin_sigma = options_.front_end.ego_velocity.doppler_bin_sigma;
+  if (calibratesRadars()) {
+    radar_rotation_.assign(rig_.radars.size(), {0.0, 0.0, 0.0});
+    radar_rotation_mean_ = radar_rotation_;
+  }
+}
+
+Eigen::Vector3d SlidingWindow::radarRotation(std::size_t r) const {
+  return r < radar_rotation_.size() ? Vec3(Eigen::Map<const Vec3>(radar_rotation_[r].data())) : Vec3::Zero();
+}
+
+Eigen::Vector3d SlidingWindow::radarRotationSigma(std::size_t r) const {
+  if (r < radar_rotation_sigma_.size()) return radar_rotation_sigma_[r];
+  if (!calibratesRadars()) return Vec3::Zero();
+  const Mat3 R_br = rig_.radars[r].T_br.R();  // the start prior's, from the radar's axes to the body's
+  return (R_br * options_.radar_rotation_sigma.cwiseAbs2().asDiagonal() * R_br.transpose())
+      .diagonal()
+      .cwiseSqrt();
+}
+
+std::vector<MarginalBlock> SlidingWindow::rotationBlocks() const {
+  std::vector<MarginalBlock> b;
+  for (const std::array<double, 3>& r : radar_rotation_) b.push_back({r.data(), 3, false});
+  return b;
+}
+
+// [rad] an axis the options hold at its configured rotation: no stiffer than the run's yaw anchor
+// (init_yaw_sigma), so the prior's relative eigenvalue floor keeps what the measurements tell.
+constexpr double kHeldRotationSigma = 1e-4;
+
+void SlidingWindow::rotationPriors(CostList* costs) const {
+  for (std::size_t r = 0; r < radar_rotation_mean_.size(); ++r) {
+    // Per axis of the radar's own frame: the body-frame phi is R_br phi_r.
+    const Vec3 sigma = options_.radar_rotation_sigma.cwiseMax(kHeldRotationSigma);
+    const Eigen::MatrixXd J = sigma.cwiseInverse().asDiagonal() * rig_.radars[r].T_br.R().transpose();
+    const std::array<double, 3>& mean = radar_rotation_mean_[r];
+    costs->push_back(
+        std::make_unique<LinearPriorFactor>(J, Eigen::VectorXd::Zero(3), std::vector<bool>{false},
+                                            std::vector<std::vector<double>>{{mean.begin(), mean.end()}}));
+  }
+}
+
+Eigen::VectorXd SlidingWindow::keptTangent(Slot& next, const std::vector<double>& next_x0) const {
+  const SlotTangent t = tangentFrom(next, hasRate(), next_x0);
+  const std::size_t rotations = 3 * radar_rotation_.size(), ambient = next_x0.size() - rotations;
+  Eigen::VectorXd k(t.size() + static_cast<Eigen::Index>(rotations));
+  k.head(t.size()) = t;
+  for (std::size_t i = 0; i < rotations; ++i)
+    k(t.size() + static_cast<Eigen::Index>(i)) = radar_rotation_[i / 3][i % 3] - next_x0[ambient + i];
+  return k;
 }
 
 NavState SlidingWindow::newest() const {
@@ -186,9 +239,12 @@ void SlidingWindow::addSlot(SlotInput input, const std::vector<BodyImu>& imu) {
   for (WindowScan& scan : input.scans) {
     const Vec3& p_br = rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p;
     const Vec3 v_scan = v_b + scan.velocity_offset_b + (scan.omega_m_b - g.gyro_bias).cross(p_br);
+    // Against the radar's current calibration (directions turn by Exp(phi): h . v = h0 . Exp(-phi) v).
+    const Vec3 v_scan_configured =
+        expSO3(radarRotation(static_cast<std::size_t>(scan.radar_id))).transpose() * v_scan;
     std::vector<DopplerScanFactor::Point> kept;
     for (const DopplerScanFactor::Point& pt : scan.points)
-      if (std::abs(pt.doppler + pt.h_b.dot(v_scan)) <= options_.doppler_gate) kept.push_back(pt);
+      if (std::abs(pt.doppler + pt.h_b.dot(v_scan_configured)) <= options_.doppler_gate) kept.push_back(pt);
     stats_.count("window/points_gated", static_cast<std::int64_t>(scan.points.size() - kept.size()));
     stats_.count("window/points", static_cast<std::int64_t>(kept.size()));
     scan.points = std::move(kept);
@@ -220,24 +276,38 @@ void SlidingWindow::unaryFactors(std::size_t k, CostList* costs, BlockList* bloc
     costs->push_back(std::move(c));
     blocks->push_back(std::move(b));
   };
+  const bool calibrated = calibratesRadars();
   if (options_.doppler_factor == "per_point") {
     for (const WindowScan& scan : s.in.scans) {
       if (scan.points.empty()) continue;
       const Vec3& p_br = rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p;
+      std::vector<int> kinds = {kPose, kSpeedBias};
+      if (calibrated) kinds.push_back(kRadarRotation + scan.radar_id);
       add(std::make_unique<DopplerScanFactor>(scan.points, p_br, scan.omega_m_b, scan.velocity_offset_b,
-                                              options_.doppler_sigma, loss_),
-          {kPose, kSpeedBias});
+                                              options_.doppler_sigma, loss_, calibrated),
+          kinds);
     }
   } else {
     std::vector<SlotDopplerFactor::Scan> scans;
-    for (const WindowScan& scan : s.in.scans)
-      if (!scan.points.empty())
-        scans.push_back({&scan.points, rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p,
-                         scan.omega_m_b, scan.velocity_offset_b});
+    std::vector<int> kinds = {kPose, kSpeedBias};
+    for (const WindowScan& scan : s.in.scans) {
+      if (scan.points.empty()) continue;
+      SlotDopplerFactor::Scan sc{&scan.points, rig_.radars[static_cast<std::size_t>(scan.radar_id)].T_br.p,
+                                 scan.omega_m_b, scan.velocity_offset_b};
+      if (calibrated) {
+        // One rotation block per radar of the slot, in the order they first appear.
+        const int kind = kRadarRotation + scan.radar_id;
+        auto at = std::find(kinds.begin() + 2, kinds.end(), kind);
+        if (at == kinds.end()) at = kinds.insert(kinds.end(), kind);
+        sc.rotation_block = static_cast<int>(at - kinds.begin()) - 2;
+        sc.rotation = radarRotation(static_cast<std::size_t>(scan.radar_id));
+      }
+      scans.push_back(sc);
+    }
     if (!scans.empty())
       add(std::make_unique<SlotDopplerFactor>(scans, s.pose.data(), s.speed_bias.data(), doppler_model_,
                                               loss_),
-          {kPose, kSpeedBias});
+          kinds);
   }
   if (s.in.ahrs_q_wb && options_.ahrs_tilt_sigma > 0.0)
     add(std::make_unique<GravityDirectionFactor>(s.in.ahrs_q_wb->conjugate() * Vec3::UnitZ(),
@@ -351,6 +421,11 @@ void SlidingWindow::solve() {
     if (hasRate()) problem.AddParameterBlock(s.accel_bias_rate.data(), 3);
     if (s.has_baro) problem.AddParameterBlock(s.baro_offset.data(), 1);
   }
+  for (std::array<double, 3>& r : radar_rotation_) problem.AddParameterBlock(r.data(), 3);
+  const auto blockOf = [&](double* const* own, int kind) {
+    return kind >= kRadarRotation ? radar_rotation_[static_cast<std::size_t>(kind - kRadarRotation)].data()
+                                  : own[kind];
+  };
   CostList costs;
   const auto addResidual = [&](std::unique_ptr<ceres::CostFunction> c, std::vector<double*> params) {
     problem.AddResidualBlock(c.get(), nullptr, params);
@@ -360,7 +435,13 @@ void SlidingWindow::solve() {
   if (prior_) {
     std::vector<double*> kept;
     for (const MarginalBlock& b : blocksOf(oldest)) kept.push_back(const_cast<double*>(b.values));
+    for (std::array<double, 3>& r : radar_rotation_) kept.push_back(r.data());
     addResidual(prior_->makeFactor(), kept);
+  } else {
+    CostList start;
+    rotationPriors(&start);
+    for (std::size_t r = 0; r < start.size(); ++r)
+      addResidual(std::move(start[r]), {radar_rotation_[r].data()});
   }
   // Without the anchor's prior (a failed marginalisation dropped it) the oldest slot holds the gauge,
   // and its bias rate gets the start prior again.
@@ -379,7 +460,7 @@ void SlidingWindow::solve() {
     unaryFactors(k, &unary, &blocks);
     for (std::size_t f = 0; f < unary.size(); ++f) {
       std::vector<double*> params;
-      for (int b : blocks[f]) params.push_back(own[b]);
+      for (int b : blocks[f]) params.push_back(blockOf(own, b));
       addResidual(std::move(unary[f]), params);
     }
     if (s.imu_to_next && k + 1 < slots_.size()) {
@@ -428,10 +509,13 @@ void SlidingWindow::marginalizeOldest() {
   std::vector<MarginalBlock> blocks = blocksOf(s);
   const int removed = static_cast<int>(blocks.size());
   for (const MarginalBlock& b : blocksOf(n)) blocks.push_back(b);
+  const int rotations = static_cast<int>(blocks.size());  // the radar rotations follow, kept
+  for (const MarginalBlock& b : rotationBlocks()) blocks.push_back(b);
   const std::array<int, 4> own = kindPositions(s, 0), next = kindPositions(n, removed);
   const auto remap = [&](const std::vector<int>& kinds) {
     std::vector<int> out;
-    for (int k : kinds) out.push_back(own[static_cast<std::size_t>(k)]);
+    for (int k : kinds)
+      out.push_back(k >= kRadarRotation ? rotations + k - kRadarRotation : own[static_cast<std::size_t>(k)]);
     return out;
   };
   CostList costs;
@@ -442,7 +526,13 @@ void SlidingWindow::marginalizeOldest() {
     costs.push_back(prior_->makeFactor());
     std::vector<int> all(static_cast<std::size_t>(removed));
     for (int i = 0; i < removed; ++i) all[static_cast<std::size_t>(i)] = i;
+    for (int i = rotations; i < static_cast<int>(blocks.size()); ++i) all.push_back(i);
     cost_blocks.push_back(all);
+  } else {
+    const std::size_t first = costs.size();
+    rotationPriors(&costs);
+    for (std::size_t r = first; r < costs.size(); ++r)
+      cost_blocks.push_back({rotations + static_cast<int>(r - first)});
   }
   if (s.imu_to_next) {
     std::vector<std::vector<BlockRef>> refs;
@@ -464,12 +554,15 @@ void SlidingWindow::marginalizeOldest() {
                                              options_.gauge == "first_slot" ? &anchor : nullptr);
   TrailSlot trail;
   trail.x0 = ambientOf(blocksOf(s));
-  trail.next_x0 = ambientOf(blocksOf(n));
+  std::vector<MarginalBlock> kept = blocksOf(n);
+  for (const MarginalBlock& b : rotationBlocks()) kept.push_back(b);
+  trail.next_x0 = ambientOf(kept);
   if (!result.J.allFinite() || !result.r0.allFinite() || !result.removed_gain.allFinite() ||
       !result.removed_step.allFinite()) {
     // Never carry a broken prior into every later solve: lose this slot's information instead.
     stats_.count("window/marginalization_failed");
     prior_.reset();
+    radar_rotation_mean_ = radar_rotation_;  // the rotations' start prior now holds them where they are
   } else {
     trail.accel_bias_var = result.marginalized_cov.diagonal().segment<3>(6 + 3);
     trail.gain = std::move(result.removed_gain);
@@ -510,6 +603,22 @@ double SlidingWindow::waited(const TrailSlot& e) const {
 std::vector<SmoothedSlot> SlidingWindow::flush() {
   if (slots_.empty()) return releaseTrail(true);
   solveContinuous(true);
+  if (prior_ && calibratesRadars()) {
+    // The rotations are the prior's last 3 x radars tangent entries; position and yaw, which its
+    // nullspace may hold, do not touch them, so the pseudo-inverse's diagonal is their variance.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(prior_->information());
+    const Eigen::VectorXd l = es.eigenvalues();
+    const double floor = options_.marginalization_eps * std::max(l.maxCoeff(), 0.0);
+    Eigen::VectorXd inv = Eigen::VectorXd::Zero(l.size());
+    for (Eigen::Index i = 0; i < l.size(); ++i)
+      if (l(i) > floor && l(i) > 0.0) inv(i) = 1.0 / l(i);
+    const Eigen::MatrixXd cov = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
+    const Eigen::Index first = cov.rows() - static_cast<Eigen::Index>(3 * radar_rotation_.size());
+    radar_rotation_sigma_.clear();
+    for (std::size_t r = 0; r < radar_rotation_.size(); ++r)
+      radar_rotation_sigma_.push_back(
+          cov.diagonal().segment<3>(first + static_cast<Eigen::Index>(3 * r)).cwiseSqrt());
+  }
   std::vector<SmoothedSlot> out = releaseTrail(true);
   for (const Slot& s : slots_) out.push_back({outputOf(s, nullptr)});
   slots_.clear();
@@ -535,7 +644,7 @@ void SlidingWindow::backSubstitute() {
   for (auto e = trail_.rbegin(); e != trail_.rend(); ++e) {
     if (e->gain.size() > 0) {
       SlotTangent d = e->step;
-      d.noalias() += e->gain * tangentFrom(*next, hasRate(), e->next_x0);
+      d.noalias() += e->gain * keptTangent(*next, e->next_x0);
       setFrom(e->slot, hasRate(), e->x0, d);
     }
     next = &e->slot;

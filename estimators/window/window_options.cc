@@ -20,6 +20,7 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("doppler_gate", o.doppler_gate);
   v.choice("doppler_factor", o.doppler_factor, {"compressed", "per_point"});
   v.field("errors_in_variables", o.errors_in_variables);
+  v.field("radar_rotation_sigma", o.radar_rotation_sigma);
   v.field("ahrs_tilt_sigma", o.ahrs_tilt_sigma);
   v.field("zero_velocity_sigma", o.zero_velocity_sigma);
   v.field("zero_rate_sigma", o.zero_rate_sigma);
@@ -54,6 +55,8 @@ std::string WindowOptions::validate() const {
   if (!(doppler_gate > 0.0)) return "doppler_gate must be > 0";
   if (doppler_factor != "compressed" && doppler_factor != "per_point")
     return "doppler_factor must be compressed or per_point";
+  if (!(radar_rotation_sigma.minCoeff() >= 0.0 && radar_rotation_sigma.maxCoeff() < 0.5))
+    return "radar_rotation_sigma must be in [0, 0.5) rad per axis (0: that axis as configured)";
   if (!(zero_velocity_sigma > 0.0) || !(zero_rate_sigma > 0.0))
     return "zero_velocity_sigma and zero_rate_sigma must be > 0";
   if (linear_solver != "auto" && linear_solver != "dense_normal_cholesky" &&

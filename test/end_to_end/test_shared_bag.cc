@@ -54,7 +54,8 @@ class SharedBag : public ::testing::Test {
   static void TearDownTestSuite() {
     if (out_dir_.empty()) return;  // no shared bag: nothing was written
     std::error_code ec;            // best effort: a folder left behind is not a test failure
-    for (const std::string& dir : {out_dir_, out_dir_ + "_window"}) std::filesystem::remove_all(dir, ec);
+    for (const std::string& dir : {out_dir_, out_dir_ + "_window", out_dir_ + "_window_calibrated"})
+      std::filesystem::remove_all(dir, ec);
   }
   void SetUp() override { MRIO_SKIP_WITHOUT(test::demoBag()); }
   static std::string out_dir_;
@@ -138,6 +139,8 @@ TEST_F(SharedBag, MrioWindowEndsCloserThanItsFrontEndIn3D) {
   req.config = loadRunConfig(test::sourceFile("config/ti_mmwave_demo.yaml"));
   req.config.estimator = "mrio-window";
   req.config.estimators.mrio_window.max_solve_time_s = 10.0;  // iterations, not the load, bound it
+  // The extrinsic as configured: the next test calibrates it.
+  req.config.estimators.mrio_window.radar_rotation_sigma = Eigen::Vector3d::Zero();
   req.out_dir = out_dir_ + "_window";
   const RunResult window = runBag(req);
   ASSERT_TRUE(window.ok) << window.error;
@@ -146,6 +149,33 @@ TEST_F(SharedBag, MrioWindowEndsCloserThanItsFrontEndIn3D) {
   std::cout << "closed loop 3D: mrio-ekf " << ekf.error_3d << " m, mrio-window " << win.error_3d << " m\n";
   EXPECT_LT(win.error_3d, 0.7 * ekf.error_3d);
   EXPECT_LT(win.error_2d, 0.2);
+}
+
+// Without the barometer every estimator drifts 1.3 m down over this 24 m walk (5 %): the radar reads
+// the climb of a ~3 deg pitch. With the radar's pitch calibrated online (its own y axis, 1 deg start
+// prior) the window ends measured 0.065 m off in 2D and 0.065 m in 3D (0.126 / 0.196 m as configured,
+// mrio-ekf 0.068 / 0.403 m), the pitch found at ~-5 deg (body roll -3.8, pitch -3.7: the radar is
+// mounted at 45 deg yaw). Bounds between the two runs; a calibration that did nothing, or turned the
+// wrong way, ends where the configured extrinsic does or further.
+TEST_F(SharedBag, MrioWindowCalibratesTheRadarsPitch) {
+  RunRequest req;
+  req.bag = test::demoBag();
+  req.config = loadRunConfig(test::sourceFile("config/ti_mmwave_demo.yaml"));
+  req.config.estimator = "mrio-window";
+  req.config.estimators.mrio_window.max_solve_time_s = 10.0;
+  req.config.estimators.mrio_window.radar_rotation_sigma = Eigen::Vector3d(0.0, 0.0175, 0.0);
+  req.out_dir = out_dir_ + "_window_calibrated";
+  const RunResult window = runBag(req);
+  ASSERT_TRUE(window.ok) << window.error;
+  const ClosedLoopError e = closedLoop(readTum(req.out_dir + "/trajectory.tum"));
+  std::cout << "closed loop with the pitch calibrated: 2D " << e.error_2d << " m, 3D " << e.error_3d
+            << " m\n";
+  EXPECT_LT(e.error_2d, 0.095);
+  EXPECT_LT(e.error_3d, 0.13);
+  bool noted = false;
+  for (const std::string& n : window.estimator_notes)
+    noted = noted || n.find("window: rotation of radar right after online calibration") == 0;
+  EXPECT_TRUE(noted);
 }
 
 }  // namespace

@@ -163,6 +163,36 @@ std::vector<DopplerScanFactor::Point> randomPoints(std::mt19937& rng, int n) {
   return pts;
 }
 
+/// One slot of three radars (random points, off one line), the state to linearise the compressed rows
+/// at, and a Cauchy loss: the setting of the SlotDopplerFactor tests.
+struct ThreeRadarSlot {
+  explicit ThreeRadarSlot(std::mt19937& rng)
+      : pts{randomPoints(rng, 10), randomPoints(rng, 8), randomPoints(rng, 9)}, pose(test::randomPose(rng)) {
+    loss.kind = RowLoss::Kind::kCauchy;
+    loss.scale = 2.0;
+    model.sigma = 0.1;  // no angle noise, no bins: the plain per-point rows compressed
+    for (int k = 0; k < 3; ++k) scans.push_back({&pts[static_cast<std::size_t>(k)], p_br[k], omega, dv[k]});
+  }
+  DopplerScanFactor perPoint(int k, bool calibrated = false) const {
+    return DopplerScanFactor(pts[static_cast<std::size_t>(k)], p_br[k], omega, dv[k], 0.1, loss, calibrated);
+  }
+  std::vector<std::vector<DopplerScanFactor::Point>> pts;
+  Vec3 p_br[3] = {Vec3(0.25, 0.05, 0.23), Vec3(-0.2, 0.1, 0.3), Vec3(0.0, -0.2, 0.25)};
+  Vec3 omega{0.1, 0.2, -0.3};
+  Vec3 dv[3] = {Vec3::Zero(), Vec3(0.02, 0.0, -0.01), Vec3(0.0, 0.01, 0.0)};
+  RowLoss loss;
+  SlotDopplerFactor::Model model;
+  Block pose;
+  std::vector<double> sb = speedBiasOf(Vec3(0.5, -0.4, 0.1), Vec3::Zero(), Vec3(0.01, -0.02, 0.005));
+  std::vector<SlotDopplerFactor::Scan> scans;
+};
+
+/// Away from the solution, where the robust rows bend: a random pose, a fast speed and a large gyro bias.
+std::vector<Block> awayFromTheSolution(std::mt19937& rng) {
+  return {test::randomPose(rng),
+          {speedBiasOf(Vec3(1.0, 0.5, -0.3), Vec3::Zero(), Vec3(0.05, -0.1, 0.02)), false}};
+}
+
 TEST(DopplerScanFactor, ZeroForAStaticWorldAndJacobiansMatch) {
   std::mt19937 rng(6);
   const Block pose = test::randomPose(rng);
@@ -183,33 +213,20 @@ TEST(DopplerScanFactor, ZeroForAStaticWorldAndJacobiansMatch) {
     const double* params[] = {pose.x.data(), sb.data()};
     ASSERT_TRUE(f.Evaluate(params, r.data(), nullptr));
     EXPECT_LT(r.norm(), 1e-12);
-    // Away from the solution residuals reach several sigmas, where the robust rows bend.
-    std::vector<Block> b = {test::randomPose(rng),
-                            {speedBiasOf(Vec3(1.0, 0.5, -0.3), Vec3::Zero(), Vec3(0.05, -0.1, 0.02)), false}};
-    EXPECT_LT(test::jacobianError(f, b), kJacobianTol);
+    EXPECT_LT(test::jacobianError(f, awayFromTheSolution(rng)), kJacobianTol);
   }
 }
 
 TEST(SlotDopplerFactor, SameGradientAsThePerPointRowsAndJacobiansMatch) {
   std::mt19937 rng(7);
-  std::vector<std::vector<DopplerScanFactor::Point>> pts = {randomPoints(rng, 10), randomPoints(rng, 8),
-                                                            randomPoints(rng, 9)};
-  const Vec3 p_br[3] = {Vec3(0.25, 0.05, 0.23), Vec3(-0.2, 0.1, 0.3), Vec3(0.0, -0.2, 0.25)};
-  const Vec3 omega(0.1, 0.2, -0.3), dv[3] = {Vec3::Zero(), Vec3(0.02, 0.0, -0.01), Vec3(0.0, 0.01, 0.0)};
-  RowLoss loss;
-  loss.kind = RowLoss::Kind::kCauchy;
-  loss.scale = 2.0;
-  const Block pose = test::randomPose(rng);
-  const std::vector<double> sb = speedBiasOf(Vec3(0.5, -0.4, 0.1), Vec3::Zero(), Vec3(0.01, -0.02, 0.005));
-  std::vector<SlotDopplerFactor::Scan> scans;
-  for (int k = 0; k < 3; ++k) scans.push_back({&pts[static_cast<std::size_t>(k)], p_br[k], omega, dv[k]});
-  SlotDopplerFactor::Model model;  // no angle noise, no bins: the plain per-point rows compressed
-  model.sigma = 0.1;
-  const SlotDopplerFactor slot(scans, pose.x.data(), sb.data(), model, loss);
+  const ThreeRadarSlot t(rng);
+  const Block& pose = t.pose;
+  const std::vector<double>& sb = t.sb;
+  const SlotDopplerFactor slot(t.scans, pose.x.data(), sb.data(), t.model, t.loss);
   // Three radars off one line observe v and all of the rotation rate; two leave the rate about
   // the line through them unobserved (u + p_k x b_g is the same for both radars).
   EXPECT_EQ(slot.rank(), 6);
-  EXPECT_EQ(SlotDopplerFactor({scans[0], scans[1]}, pose.x.data(), sb.data(), model, loss).rank(), 5);
+  EXPECT_EQ(SlotDopplerFactor({t.scans[0], t.scans[1]}, pose.x.data(), sb.data(), t.model, t.loss).rank(), 5);
   // Gradient (tangent) of both formulations at the linearisation point of the weights.
   const auto gradient = [&](const ceres::CostFunction& f) {
     const int n = f.num_residuals();
@@ -224,14 +241,94 @@ TEST(SlotDopplerFactor, SameGradientAsThePerPointRowsAndJacobiansMatch) {
     return g;
   };
   Eigen::Matrix<double, 15, 1> g_points = Eigen::Matrix<double, 15, 1>::Zero();
-  for (int k = 0; k < 3; ++k)
-    g_points +=
-        gradient(DopplerScanFactor(pts[static_cast<std::size_t>(k)], p_br[k], omega, dv[k], 0.1, loss));
+  for (int k = 0; k < 3; ++k) g_points += gradient(t.perPoint(k));
   const Eigen::Matrix<double, 15, 1> g_slot = gradient(slot);
   EXPECT_LT((g_points - g_slot).norm(), 1e-9 * std::max(1.0, g_points.norm())) << g_points.transpose() << "\n"
                                                                                << g_slot.transpose();
   EXPECT_GT(g_points.norm(), 1.0);  // a real test: the point is far from the minimum
   std::vector<Block> b = {test::randomPose(rng), {sb, false}};
+  EXPECT_LT(test::jacobianError(slot, b), kJacobianTol);
+}
+
+// A radar whose rotation is calibrated: its directions turn by Exp(phi). Points simulated through a
+// radar turned by phi_true are explained exactly at phi = phi_true, not at 0, and the rotation's
+// Jacobian (with its left Jacobian J_l(phi)) matches numeric differences away from it.
+TEST(DopplerScanFactor, ACalibratedRotationExplainsATurnedRadarAndJacobiansMatch) {
+  std::mt19937 rng(12);
+  const Block pose = test::randomPose(rng);
+  const Vec3 v_w(0.7, -0.2, 0.1), b_g(0.003, -0.002, 0.001), omega_true(0.2, -0.1, 0.4);
+  const Vec3 p_br(0.25, 0.05, 0.23), dv_b(0.01, -0.02, 0.0), phi_true(0.01, -0.04, 0.03);
+  const Mat3 R = poseQuat(pose.x.data()).toRotationMatrix();
+  std::vector<DopplerScanFactor::Point> pts = randomPoints(rng, 12);  // configured directions
+  const Vec3 v_radar_b = R.transpose() * v_w + dv_b + omega_true.cross(p_br);
+  for (auto& p : pts) p.doppler = -(expSO3(phi_true) * p.h_b).dot(v_radar_b);
+  RowLoss loss;
+  loss.kind = RowLoss::Kind::kCauchy;
+  loss.scale = 1.5;
+  const DopplerScanFactor f(pts, p_br, omega_true + b_g, dv_b, 0.1, loss, true);
+  ASSERT_EQ(f.parameter_block_sizes().size(), 3u);
+  const std::vector<double> sb = speedBiasOf(v_w, Vec3(0.1, 0.2, 0.3), b_g);
+  Eigen::VectorXd r(12);
+  for (const Vec3& phi : {phi_true, Vec3::Zero().eval()}) {
+    const double* params[] = {pose.x.data(), sb.data(), phi.data()};
+    ASSERT_TRUE(f.Evaluate(params, r.data(), nullptr));
+    if (phi == phi_true)
+      EXPECT_LT(r.norm(), 1e-12);
+    else
+      EXPECT_GT(r.norm(), 0.1);  // 2.9 deg at 0.7 m/s: ~3 cm/s per point, 0.1 sigma
+  }
+  std::vector<Block> b = awayFromTheSolution(rng);
+  b.push_back({{0.2, -0.3, 0.1}, false});
+  EXPECT_LT(test::jacobianError(f, b), kJacobianTol);
+}
+
+// The compressed rows with two of three radars calibrated (rotation blocks 0 and 1): the same
+// gradient as the calibrated per-point rows at the linearisation point, in every block, and Jacobians
+// that match. A scan's rows, calibrated or not, are linear in its directions: each scan tells its
+// radar's velocity (3) and nothing more, so one slot is rank 9 of 12; the slots add up.
+TEST(SlotDopplerFactor, CalibratedRotationsKeepThePerPointGradient) {
+  std::mt19937 rng(13);
+  ThreeRadarSlot t(rng);
+  const Block& pose = t.pose;
+  const std::vector<double>& sb = t.sb;
+  const Vec3 phi[2] = {Vec3(0.02, -0.03, 0.01), Vec3(-0.01, 0.0, 0.04)};
+  // Scans 0 and 2 are calibrated, as rotation blocks 1 and 0: the order is the caller's.
+  t.scans[0].rotation_block = 1;
+  t.scans[0].rotation = phi[1];
+  t.scans[2].rotation_block = 0;
+  t.scans[2].rotation = phi[0];
+  const SlotDopplerFactor slot(t.scans, pose.x.data(), sb.data(), t.model, t.loss);
+  ASSERT_EQ(slot.num_residuals(), 12);
+  ASSERT_EQ(slot.parameter_block_sizes().size(), 4u);
+  EXPECT_EQ(slot.rank(), 9);
+  const auto gradient = [&](const ceres::CostFunction& f, std::vector<int> rotation_of_block) {
+    const int n = f.num_residuals();
+    Eigen::VectorXd r(n);
+    Eigen::Matrix<double, Eigen::Dynamic, 7, Eigen::RowMajor> Jp(n, 7);
+    Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> Js(n, 9);
+    std::vector<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> Jr(
+        rotation_of_block.size(), Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>(n, 3));
+    std::vector<const double*> params = {pose.x.data(), sb.data()};
+    std::vector<double*> jac = {Jp.data(), Js.data()};
+    for (std::size_t k = 0; k < rotation_of_block.size(); ++k) {
+      params.push_back(phi[rotation_of_block[k]].data());
+      jac.push_back(Jr[k].data());
+    }
+    f.Evaluate(params.data(), r.data(), jac.data());
+    Eigen::Matrix<double, 21, 1> g = Eigen::Matrix<double, 21, 1>::Zero();
+    g.head<15>() << (Jp * PoseManifold::plusJacobian(pose.x.data())).transpose() * r, Js.transpose() * r;
+    for (std::size_t k = 0; k < rotation_of_block.size(); ++k)
+      g.segment<3>(15 + 3 * rotation_of_block[k]) = Jr[k].transpose() * r;
+    return g;
+  };
+  const Eigen::Matrix<double, 21, 1> g_points =
+      gradient(t.perPoint(0, true), {1}) + gradient(t.perPoint(1), {}) + gradient(t.perPoint(2, true), {0});
+  const Eigen::Matrix<double, 21, 1> g_slot = gradient(slot, {0, 1});
+  EXPECT_LT((g_points - g_slot).norm(), 1e-9 * std::max(1.0, g_points.norm())) << g_points.transpose() << "\n"
+                                                                               << g_slot.transpose();
+  EXPECT_GT(g_points.tail<6>().norm(), 0.1);  // the rotations' part is there to compare
+  std::vector<Block> b = {
+      test::randomPose(rng), {sb, false}, {{0.1, 0.0, -0.2}, false}, {{0.0, 0.3, 0.1}, false}};
   EXPECT_LT(test::jacobianError(slot, b), kJacobianTol);
 }
 

@@ -10,6 +10,8 @@
 #include <iostream>
 #include <optional>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "mrio/core/conventions.h"
 #include "mrio/core/so3.h"
@@ -65,6 +67,12 @@ class SlotFeeder {
   /// Every slot also carries a barometric height: the true height read `offset` too high (the
   /// front end's offset estimate exact), 0.2 m noise.
   void setBarometer(double offset) { baro_offset_ = offset; }
+  /// Radar r is mounted turned by phi from its configured rotation (body frame: R_br = Exp(phi) R_br0):
+  /// its Doppler comes from the turned directions, the window is handed the configured ones.
+  void setRadarRotationError(int r, const Vec3& phi) {
+    rotation_error_.resize(rig_.radars.size(), Vec3::Zero());
+    rotation_error_[static_cast<std::size_t>(r)] = phi;
+  }
 
   /// Slot k at t = k * slot_dt, its IMU samples since the previous one, guess perturbed from truth
   /// (biases start at zero and are carried over from the window: the window must find them).
@@ -96,9 +104,11 @@ class SlotFeeder {
       scan.radar_id = r;
       scan.omega_m_b = in.imu.gyro_b;
       const Vec3 v_radar = v_b + sc_.omega(t).cross(rig_.radars[static_cast<std::size_t>(r)].T_br.p);
+      const Mat3 turn =
+          rotation_error_.empty() ? Mat3::Identity() : expSO3(rotation_error_[static_cast<std::size_t>(r)]);
       for (int i = 0; i < 12; ++i) {
         const Vec3 h = Vec3(n(rng_), n(rng_), 0.3 * n(rng_)).normalized();
-        scan.points.push_back({h, -h.dot(v_radar) + sc_.doppler_noise * n(rng_)});
+        scan.points.push_back({h, -(turn * h).dot(v_radar) + sc_.doppler_noise * n(rng_)});
       }
       in.scans.push_back(std::move(scan));
     }
@@ -114,6 +124,7 @@ class SlotFeeder {
   Rig rig_;
   std::mt19937 rng_;
   std::optional<double> baro_offset_;
+  std::vector<Vec3> rotation_error_;
 };
 
 /// Tangent directions [pose 6, speed-bias 9, accel-bias rate 3 if the window has it] of a global
@@ -334,13 +345,16 @@ TEST(Marginalization, APositionAnchorReplacesAHoldTheFloorWouldDrop) {
 TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
   const Scenario sc;
   const Rig rig = sixRadarRig();
-  for (const double rate_walk : {1e-4, 0.0})  // with and without the accelerometer bias's rate
+  // With and without the accelerometer bias's rate, and with the radar rotations calibrated (six
+  // blocks of 3 after the slot's: body-frame, untouched by a global translation or yaw).
+  for (const auto& [rate_walk, rotation_sigma] : {std::pair{1e-4, 0.0}, {0.0, 0.0}, {1e-4, 0.05}})
     for (const char* factor : {"compressed", "per_point"}) {
       WindowOptions o;
       o.max_solve_time_s = 10.0;  // iterations, not the machine's load, bound the solves in tests
       o.doppler_factor = factor;
       o.gauge = "oldest_slot";
       o.accel_bias_rate_walk = rate_walk;
+      o.radar_rotation_sigma = Vec3::Constant(rotation_sigma);
       SlidingWindow w(o, rig);
       SlotFeeder feed(sc, rig, 1);
       for (int k = 0; k < 4; ++k) feed.add(w, k);
@@ -349,7 +363,8 @@ TEST(WindowPrior, AddsNoInformationAlongPositionAndYaw) {
         const Eigen::MatrixXd H = w.prior()->information();
         const NavState oldest = oldestOf(w);
         const int dim = static_cast<int>(H.rows());
-        EXPECT_EQ(dim, rate_walk > 0.0 ? 18 : 15) << factor;  // pose, speed-bias (, bias rate)
+        // pose, speed-bias (, bias rate) (, six radar rotations)
+        EXPECT_EQ(dim, (rate_walk > 0.0 ? 18 : 15) + (rotation_sigma > 0.0 ? 18 : 0)) << factor;
         const Eigen::MatrixXd N = unobservable(oldest, dim);
         for (int c = 0; c < 4; ++c)
           EXPECT_LT((H * N.col(c)).norm(), 1e-8 * H.norm() * N.col(c).norm())
@@ -457,10 +472,12 @@ TEST(SlidingWindow, OneSlotWindowAgreesWithTheFullWindow) {
 
 // Every slot's output of a window that keeps its slots waiting (output_lag_s) after marginalising
 // them, flushed at the end.
-std::vector<NavState> allOutputs(const Scenario& sc, const WindowOptions& o, int slots) {
+std::vector<NavState> allOutputs(const Scenario& sc, const WindowOptions& o, int slots,
+                                 const Vec3& radar0_turn = Vec3::Zero()) {
   const Rig rig = sixRadarRig();
   SlidingWindow w(o, rig);
   SlotFeeder feed(sc, rig, 2);
+  feed.setRadarRotationError(0, radar0_turn);
   std::vector<NavState> out;
   const auto take = [&](std::vector<SmoothedSlot>&& smoothed) {
     for (SmoothedSlot& s : smoothed) out.push_back(s.output.state);
@@ -477,46 +494,118 @@ std::vector<NavState> allOutputs(const Scenario& sc, const WindowOptions& o, int
 // marginalisation left) turns the one-slot window into the full smoother for every slot, not just
 // the newest; handed out as they leave, the early slots carry only what was known then.
 TEST(SlidingWindow, TheTrailSmoothsEverySlotAsTheFullWindowDoes) {
-  WindowOptions full;
-  full.window_s = 50.0;
-  full.solve_every_slots = 1;
-  full.max_iterations = 20;
-  full.max_solve_time_s = 1.0;
-  full.output_blend_s = 0.0;
-  WindowOptions trail = full;
-  trail.window_s = 1e-3;
-  trail.output_lag_s = 50.0;  // every slot waits for the end
-  WindowOptions no_trail = trail;
-  no_trail.output_lag_s = 0.0;
-  const int slots = 20;
-  Scenario sc;
-  sc.b_g.z() = 0.001;
-  const std::vector<NavState> a = allOutputs(sc, full, slots), b = allOutputs(sc, trail, slots),
-                              c = allOutputs(sc, no_trail, slots);
-  ASSERT_EQ(a.size(), static_cast<std::size_t>(slots));
-  ASSERT_EQ(b.size(), a.size());
-  ASSERT_EQ(c.size(), a.size());
-  double trail_p = 0.0, trail_v = 0.0, trail_ba = 0.0, lag0_v = 0.0, lag0_ba = 0.0;
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    ASSERT_EQ(a[k].t, b[k].t);
-    ASSERT_EQ(a[k].t, c[k].t);
-    trail_p = std::max(trail_p, (a[k].p_wb - b[k].p_wb).norm());
-    trail_v = std::max(trail_v, (a[k].v_w - b[k].v_w).norm());
-    trail_ba = std::max(trail_ba, (a[k].accel_bias - b[k].accel_bias).norm());
-    EXPECT_LT(a[k].q_wb.angularDistance(b[k].q_wb), 2e-3) << k;
-    lag0_v = std::max(lag0_v, (a[k].v_w - c[k].v_w).norm());
-    lag0_ba = std::max(lag0_ba, (a[k].accel_bias - c[k].accel_bias).norm());
+  // Also with radar 0 turned by 2 deg and the rotations calibrated: the trail's conditionals then
+  // follow the rotations' later estimates too.
+  for (const double rotation_sigma : {0.0, 0.05}) {
+    WindowOptions full;
+    full.window_s = 50.0;
+    full.solve_every_slots = 1;
+    full.max_iterations = 20;
+    full.max_solve_time_s = 1.0;
+    full.output_blend_s = 0.0;
+    full.radar_rotation_sigma = Vec3::Constant(rotation_sigma);
+    WindowOptions trail = full;
+    trail.window_s = 1e-3;
+    trail.output_lag_s = 50.0;  // every slot waits for the end
+    WindowOptions no_trail = trail;
+    no_trail.output_lag_s = 0.0;
+    const int slots = 20;
+    Scenario sc;
+    sc.b_g.z() = 0.001;
+    const Vec3 turn = rotation_sigma > 0.0 ? Vec3(0.0, -0.035, 0.0) : Vec3::Zero();
+    const std::vector<NavState> a = allOutputs(sc, full, slots, turn), b = allOutputs(sc, trail, slots, turn),
+                                c = allOutputs(sc, no_trail, slots, turn);
+    ASSERT_EQ(a.size(), static_cast<std::size_t>(slots));
+    ASSERT_EQ(b.size(), a.size());
+    ASSERT_EQ(c.size(), a.size());
+    double trail_p = 0.0, trail_v = 0.0, trail_ba = 0.0, lag0_v = 0.0, lag0_ba = 0.0;
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      ASSERT_EQ(a[k].t, b[k].t);
+      ASSERT_EQ(a[k].t, c[k].t);
+      trail_p = std::max(trail_p, (a[k].p_wb - b[k].p_wb).norm());
+      trail_v = std::max(trail_v, (a[k].v_w - b[k].v_w).norm());
+      trail_ba = std::max(trail_ba, (a[k].accel_bias - b[k].accel_bias).norm());
+      EXPECT_LT(a[k].q_wb.angularDistance(b[k].q_wb), 2e-3) << k;
+      lag0_v = std::max(lag0_v, (a[k].v_w - c[k].v_w).norm());
+      lag0_ba = std::max(lag0_ba, (a[k].accel_bias - c[k].accel_bias).norm());
+    }
+    std::cout << "radar_rotation_sigma " << rotation_sigma
+              << ": largest difference to the full window, trail / no trail: velocity " << trail_v << " / "
+              << lag0_v << " m/s, accel bias " << trail_ba << " / " << lag0_ba << " m/s^2; trail position "
+              << trail_p << " m\n";
+    // Measured: 7e-5 m, 1.6e-4 m/s, 2.3e-4 m/s^2 (linearisation is all that differs); the bounds are
+    // ~10x that. A gain of the wrong sign, or one left out, leaves the slots where the no-trail run has
+    // them: 0.011 m/s and 0.044 m/s^2 off, as only the slots up to their own told.
+    EXPECT_LT(trail_p, 1e-3) << rotation_sigma;
+    EXPECT_LT(trail_v, 2e-3) << rotation_sigma;
+    EXPECT_LT(trail_ba, 3e-3) << rotation_sigma;
+    EXPECT_GT(lag0_ba, 0.01) << rotation_sigma;
   }
-  std::cout << "largest difference to the full window, trail / no trail: velocity " << trail_v << " / "
-            << lag0_v << " m/s, accel bias " << trail_ba << " / " << lag0_ba << " m/s^2; trail position "
-            << trail_p << " m\n";
-  // Measured: 7e-5 m, 1.6e-4 m/s, 2.3e-4 m/s^2 (linearisation is all that differs); the bounds are
-  // ~10x that. A gain of the wrong sign, or one left out, leaves the slots where the no-trail run has
-  // them: 0.011 m/s and 0.044 m/s^2 off, as only the slots up to their own told.
-  EXPECT_LT(trail_p, 1e-3);
-  EXPECT_LT(trail_v, 2e-3);
-  EXPECT_LT(trail_ba, 3e-3);
-  EXPECT_GT(lag0_ba, 0.01);
+}
+
+// Radar 0 pitched by 2 deg and radar 3 yawed by 1.5 deg from their configured rotations: the
+// calibrated window finds both against the other radars, and its velocity is closer to the truth
+// than with the extrinsics taken as exact.
+TEST(SlidingWindow, RecoversTurnedRadarsRotations) {
+  const Scenario sc;
+  const Rig rig = sixRadarRig();
+  const Vec3 turn0(0.0, -0.035, 0.0), turn3(0.0, 0.0, 0.026);
+  double velocity_rms[2] = {0.0, 0.0};
+  for (int calibrated = 0; calibrated < 2; ++calibrated) {
+    WindowOptions o;
+    o.max_solve_time_s = 10.0;
+    o.output_lag_s = 0.0;
+    o.radar_rotation_sigma = Vec3::Constant(calibrated ? 0.05 : 0.0);
+    SlidingWindow w(o, rig);
+    SlotFeeder feed(sc, rig, 4);
+    feed.setRadarRotationError(0, turn0);
+    feed.setRadarRotationError(3, turn3);
+    const int slots = 300;  // 30 s, 1.5 turns
+    double sum = 0.0;
+    int count = 0;
+    const auto take = [&](std::vector<SmoothedSlot>&& out) {
+      for (const SmoothedSlot& s : out) {
+        const double t = toSeconds(s.output.state.t);
+        if (t < 5.0) continue;
+        sum += (s.output.state.v_w - sc.v(t)).squaredNorm();
+        ++count;
+      }
+    };
+    for (int k = 0; k < slots; ++k) {
+      feed.add(w, k);
+      take(w.update());
+    }
+    take(w.flush());
+    ASSERT_GT(count, 200);
+    velocity_rms[calibrated] = std::sqrt(sum / count);
+    if (!calibrated) {
+      EXPECT_EQ(w.radarRotation(0).norm(), 0.0);
+      continue;
+    }
+    // All radars turned together look like a turned body, which only the gyro and gravity tell apart
+    // from a tilt and an accelerometer bias (measured here: ~0.25 deg off in common, sigma 1.2 deg);
+    // each radar against the others is what the Doppler rows fix.
+    Vec3 common = Vec3::Zero();
+    std::vector<Vec3> error;
+    for (std::size_t r = 0; r < rig.radars.size(); ++r) {
+      error.push_back(w.radarRotation(r) - (r == 0 ? turn0 : r == 3 ? turn3 : Vec3::Zero()));
+      common += error.back() / static_cast<double>(rig.radars.size());
+    }
+    for (std::size_t r = 0; r < rig.radars.size(); ++r) {
+      std::cout << "radar " << r << " rotation error [deg] " << (error[r] / kRadPerDeg).transpose()
+                << ", against the others' " << ((error[r] - common) / kRadPerDeg).transpose() << ", sigma "
+                << (w.radarRotationSigma(r) / kRadPerDeg).transpose() << "\n";
+      // Measured at most 0.4 deg against the others; 2 and 1.5 deg uncalibrated, 4 and 3 with the sign
+      // of the rotation's rows flipped.
+      EXPECT_LT((error[r] - common).norm(), 0.01) << r << ": " << w.radarRotation(r).transpose();
+      // The reported sigma covers the error and says the data told more than the start prior.
+      EXPECT_LT(error[r].norm(), 4.0 * w.radarRotationSigma(r).norm()) << r;
+      EXPECT_LT(w.radarRotationSigma(r).maxCoeff(), 0.05) << r;
+    }
+  }
+  std::cout << "velocity RMS after 5 s: extrinsics as configured " << velocity_rms[0] << " m/s, calibrated "
+            << velocity_rms[1] << " m/s\n";
+  EXPECT_LT(velocity_rms[1], velocity_rms[0]);
 }
 
 TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
@@ -558,6 +647,36 @@ TEST(SlidingWindow, RecoversRampingAccelBiasAndGyroBias) {
   const Vec3 up_est = last.q_wb.conjugate() * Vec3::UnitZ(), up_true = sc.R(t).transpose() * Vec3::UnitZ();
   EXPECT_LT((up_est - up_true).norm(), 0.005);  // tilt: what the accel bias would corrupt
   EXPECT_TRUE(last.q_wb.coeffs().allFinite());
+}
+
+// Per axis of the radar's own frame: calibrating only the pitch (about the radar's y) finds a pitched
+// radar whose y is body -x (mounted facing left), and holds a yawed one at its configured rotation.
+// With the axes taken in the body frame instead, the first would be read as a roll and not be found.
+TEST(SlidingWindow, CalibratesOnlyTheRadarAxesItIsGiven) {
+  const Scenario sc;
+  Rig rig = sixRadarRig();
+  rig.radars[0].T_br.q = Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Vec3::UnitZ()));
+  const Vec3 pitch0 = rig.radars[0].T_br.R() * Vec3(0.0, -0.035, 0.0), yaw3(0.0, 0.0, 0.026);
+  WindowOptions o;
+  o.max_solve_time_s = 10.0;
+  o.output_lag_s = 0.0;
+  o.radar_rotation_sigma = Vec3(0.0, 0.05, 0.0);
+  SlidingWindow w(o, rig);
+  SlotFeeder feed(sc, rig, 5);
+  feed.setRadarRotationError(0, pitch0);
+  feed.setRadarRotationError(3, yaw3);
+  for (int k = 0; k < 300; ++k) {
+    feed.add(w, k);
+    w.update();
+  }
+  w.flush();
+  std::cout << "pitch-only calibration [deg]: radar 0 " << (w.radarRotation(0) / kRadPerDeg).transpose()
+            << " (truth " << (pitch0 / kRadPerDeg).transpose() << "), radar 3 "
+            << (w.radarRotation(3) / kRadPerDeg).transpose() << "\n";
+  // Measured 0.37 deg off (the six pitches' common part is weakly observed, as in the test above);
+  // 2 deg if the axis were taken in the body frame.
+  EXPECT_LT((w.radarRotation(0) - pitch0).norm(), 0.01);
+  EXPECT_LT(std::abs(w.radarRotation(3).z()), 1e-4);  // its yaw is held (measured 8e-6); 0.026 is its error
 }
 
 // Adds the slot `in` of a rig at rest: every radar sees 12 static points (Doppler noise

@@ -53,7 +53,9 @@ class ImuFactor : public ceres::SizedCostFunction<15, kPoseSize, kSpeedBiasSize,
 ///   r = (v_d + h^T (R_wb^T v_w + dv_b + (omega_m - b_g) x p_br)) / sigma,  h = R_br d_r
 /// with d_r the point's unit direction in the radar frame, omega_m the raw gyro (body) at the scan
 /// and dv_b the body-velocity change from the slot's time to the scan's (motion compensation).
-/// Blocks: pose, speed_bias of the slot.
+/// Blocks: pose, speed_bias of the slot; `calibrated`: also the radar's rotation correction phi (3),
+/// the body-frame rotation from the configured radar frame to the true one (R_br = Exp(phi) R_br0),
+/// so every direction becomes h = Exp(phi) h0.
 class DopplerScanFactor : public ceres::CostFunction {
  public:
   struct Point {
@@ -65,30 +67,38 @@ class DopplerScanFactor : public ceres::CostFunction {
     bool zero_bin_removed = false;  ///< the radar's clutter removal empties the zero bin
   };
   DopplerScanFactor(std::vector<Point> points, const Eigen::Vector3d& p_br, const Eigen::Vector3d& omega_m_b,
-                    const Eigen::Vector3d& velocity_offset_b, double sigma, const RowLoss& loss);
+                    const Eigen::Vector3d& velocity_offset_b, double sigma, const RowLoss& loss,
+                    bool calibrated = false);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
  private:
   std::vector<Point> points_;
-  Eigen::Vector3d p_br_;
+  Eigen::Vector3d p_br_, omega_m_b_, velocity_offset_b_;
   std::vector<double> offset_;              ///< v_d + h^T (dv_b + omega_m x p_br) per point
   std::vector<Eigen::Vector3d> h_cross_p_;  ///< h x p_br per point (b_g Jacobian row)
   double inv_sigma_;
   RowLoss loss_;
+  bool calibrated_;
 };
 
-/// All Doppler rows of one slot compressed to six: every row is linear in x = [R_wb^T v_w; b_g],
+/// All Doppler rows of one slot compressed: every row is linear in x = [R_wb^T v_w; b_g],
 ///   r_k = (c_k + a_k^T x) / sigma,
 /// so with the robust weights w_k = rho'(r_k^2) taken at a linearisation point (iteratively
 /// reweighted least squares), sum_k w_k r_k^2 = ||U x + d||^2 + const exactly, with U^T U =
 /// sum w a a^T / sigma^2. Same minimiser and gradient as the per-point rows at that point, a
-/// fraction of the Jacobian rows; the weights are refreshed at every window solve.
-/// Blocks: pose, speed_bias of the slot.
-class SlotDopplerFactor : public ceres::SizedCostFunction<6, kPoseSize, kSpeedBiasSize> {
+/// fraction of the Jacobian rows; the weights are refreshed at every window solve. Scans whose
+/// radar's rotation is calibrated add that rotation phi (3 per radar) to x, linearised there too:
+/// 6 + 3 m rows for m calibrated radars.
+/// Blocks: pose, speed_bias of the slot, then the calibrated radars' rotations (Scan::rotation_block).
+class SlotDopplerFactor : public ceres::CostFunction {
  public:
   struct Scan {
     const std::vector<DopplerScanFactor::Point>* points;
     Eigen::Vector3d p_br, omega_m_b, velocity_offset_b;
+    /// >= 0: the radar's rotation is calibrated; which of the factor's rotation blocks it is (the
+    /// blocks are numbered 0..m-1 after pose and speed_bias), and its value to linearise at.
+    int rotation_block = -1;
+    Eigen::Vector3d rotation = Eigen::Vector3d::Zero();
   };
   /// What the compression corrects for, at the linearisation point: the angle noise of the
   /// directions (errors in variables: least squares on noisy unit directions overestimates speed
@@ -107,8 +117,8 @@ class SlotDopplerFactor : public ceres::SizedCostFunction<6, kPoseSize, kSpeedBi
   int rank() const { return rank_; }
 
  private:
-  Eigen::Matrix<double, 6, 6> U_;
-  Eigen::Matrix<double, 6, 1> d_;
+  Eigen::MatrixXd U_;  ///< (6 + 3 m) square
+  Eigen::VectorXd d_;
   int rank_ = 0;
 };
 

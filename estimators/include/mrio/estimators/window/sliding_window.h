@@ -77,6 +77,13 @@ class SlidingWindow {
   /// Times of the slots whose position became the anchor (WindowOptions::reanchor_position_sigma).
   const std::vector<Timestamp>& reanchorTimes() const { return reanchor_times_; }
   const RunStats& stats() const { return stats_; }
+  /// Radar r's rotation correction phi [rad], body frame: R_br = Exp(phi) R_br,configured
+  /// (WindowOptions::radar_rotation_sigma > 0; zero otherwise).
+  Eigen::Vector3d radarRotation(std::size_t r) const;
+  bool calibratesRadars() const { return options_.radar_rotation_sigma.maxCoeff() > 0.0; }
+  /// Its standard deviation per axis [rad] as the last prior before flush() held it (the start
+  /// prior's before any marginalisation).
+  Eigen::Vector3d radarRotationSigma(std::size_t r) const;
 
   struct Slot {
     std::int64_t id = 0;
@@ -104,8 +111,9 @@ class SlidingWindow {
   struct TrailSlot {
     Slot slot;                    ///< its blocks hold the smoothed estimate
     std::vector<double> x0;       ///< its blocks at marginalisation (ambient, concatenated)
-    std::vector<double> next_x0;  ///< the next slot's blocks then
-    Eigen::MatrixXd gain;         ///< empty: the marginalisation failed, the slot stays as it was
+    std::vector<double> next_x0;  ///< the next slot's blocks then, and the radar rotations'
+
+    Eigen::MatrixXd gain;  ///< empty: the marginalisation failed, the slot stays as it was
     Eigen::VectorXd step;
     std::optional<Eigen::Vector3d> accel_bias_var;
   };
@@ -120,7 +128,8 @@ class SlidingWindow {
   bool calibratesGyro(std::size_t k) const;
   void reintegrateIfNeeded(Slot& s);
   bool hasRate() const { return options_.accel_bias_rate_walk > 0.0; }
-  /// A factor's parameter block: kind (kPose, kSpeedBias, kRate, kBaro) of slot k (0) or k + 1 (1).
+  /// A factor's parameter block: kind (kPose, kSpeedBias, kRate, kBaro) of slot k (0) or k + 1 (1);
+  /// kinds from kRadarRotation on are radar (kind - kRadarRotation)'s rotation, shared by all slots.
   struct BlockRef {
     int slot;
     int kind;
@@ -132,6 +141,13 @@ class SlidingWindow {
   /// it has), and where each kind sits in that list (-1: absent).
   std::vector<MarginalBlock> blocksOf(Slot& s) const;
   std::array<int, 4> kindPositions(const Slot& s, int offset) const;
+  /// The radar rotations as blocks (empty unless calibratesRadars()), after a slot's in the prior.
+  std::vector<MarginalBlock> rotationBlocks() const;
+  /// Their start priors, while no marginalisation prior carries them.
+  void rotationPriors(std::vector<std::unique_ptr<ceres::CostFunction>>* costs) const;
+  /// The tangent step of what a trail slot's gain multiplies: the next slot's blocks and the radar
+  /// rotations, from their values at its marginalisation.
+  Eigen::VectorXd keptTangent(Slot& next, const std::vector<double>& next_x0) const;
   /// solve() and (pass) backSubstitute(), keeping the output continuous (options_.output_blend_s): the
   /// correction of the oldest slot not handed out, once slots before it were, goes into the output offset.
   void solveContinuous(bool pass);
@@ -156,6 +172,12 @@ class SlidingWindow {
   PoseManifold pose_manifold_;
   std::deque<Slot> slots_;
   std::deque<TrailSlot> trail_;
+  /// One block per radar (calibratesRadars()), sized once so the blocks' addresses stay put, and
+  /// the mean of their start prior (the configured extrinsic; after a failed marginalisation, the
+  /// estimate then).
+  std::vector<std::array<double, 3>> radar_rotation_;
+  std::vector<std::array<double, 3>> radar_rotation_mean_;
+  std::vector<Eigen::Vector3d> radar_rotation_sigma_;  ///< set by flush() from the last prior
   std::optional<MarginalizationResult> prior_;
   std::int64_t next_id_ = 0;
   int new_since_solve_ = 0;

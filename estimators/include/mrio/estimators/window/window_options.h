@@ -71,6 +71,13 @@ struct WindowOptions {
   /// swung from -4.5 % to +6 %); on 20 simulated runs turning it off lowered the mean 2D in every group
   /// (mean 0.229 -> 0.202 m; VN-100 slopes 0.304 -> 0.254 m).
   bool errors_in_variables = false;
+  /// [rad] about the radar's own axes (x boresight, y, z): any > 0 and each radar's rotation is
+  /// calibrated online, a block of its own that outlives the slots (the marginalisation prior carries
+  /// it beside the next slot's blocks), with this start prior around the configured extrinsic
+  /// (SlidingWindow::radarRotation); an axis at 0 is held at the configured one. A radar pitched by a
+  /// degree or two reads the forward speed partly as climb, which the window otherwise settles by
+  /// tilting the body. All 0: the configured extrinsics are taken as exact.
+  Eigen::Vector3d radar_rotation_sigma = Eigen::Vector3d::Zero();
   // Other terms
   /// [rad] AHRS roll/pitch per slot (<= 0: not used). An AHRS's tilt error is correlated over its
   /// own filter's time constant (tens of seconds), so per-slot rows must not add up to more trust
