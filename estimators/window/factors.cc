@@ -1,6 +1,7 @@
 #include "mrio/estimators/window/factors.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -262,6 +263,31 @@ bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residu
   return true;
 }
 
+namespace {
+/// A calibrated slot's rows, one scan at a time. Every row of a scan is linear in its direction h,
+///   a = M h / sigma with M = [I; -[p]x; -J_l^T [v]x] (the rotation's part only if calibrated),
+/// so the scan's rows sum to M S M^T / sigma^2 with S = sum w h h^T (3 x 3): at most three rows per
+/// scan, from S's eigenvectors, each touching [u; b_g] and the scan's own rotation only. The
+/// angle-noise correction subtracts its covariance from S, for the rotation's rows too.
+void appendScanRows(const Eigen::Matrix<double, 9, 3>& M, int cols, int rotation_col, const Mat3& S,
+                    const Vec3& t, double inv_sigma, std::vector<Eigen::RowVectorXd>* U,
+                    std::vector<double>* d) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> es(S);
+  const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
+  for (int i = 0; i < 3; ++i) {
+    const double l = es.eigenvalues()(i);
+    if (!(l > floor && l > 0.0)) continue;
+    const double s = std::sqrt(l);
+    const Eigen::Matrix<double, 9, 1> row = (s * inv_sigma) * (M * es.eigenvectors().col(i));
+    Eigen::RowVectorXd r = Eigen::RowVectorXd::Zero(cols);
+    r.head<6>() = row.head<6>().transpose();
+    if (rotation_col >= 0) r.segment<3>(rotation_col) = row.tail<3>().transpose();
+    U->push_back(std::move(r));
+    d->push_back(es.eigenvectors().col(i).dot(t) / s);
+  }
+}
+}  // namespace
+
 SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const double* pose,
                                      const double* speed_bias, const Model& model, const RowLoss& loss) {
   const Vec3 u = poseQuat(pose).conjugate() * Eigen::Map<const Vec3>(speed_bias);
@@ -271,12 +297,10 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
   int rotations = 0;
   for (const Scan& scan : scans) rotations = std::max(rotations, scan.rotation_block + 1);
   const int dim = 6 + 3 * rotations;
-  // The [u; b_g] part accumulated at fixed size (the hot loop), the rotations' rows and their
-  // coupling to it beside it; assembled into one information matrix afterwards.
-  Eigen::Matrix<double, 6, 6> info6 = Eigen::Matrix<double, 6, 6>::Zero();
-  Eigen::Matrix<double, 6, 1> g6 = Eigen::Matrix<double, 6, 1>::Zero();
-  Eigen::MatrixXd info = Eigen::MatrixXd::Zero(dim, dim);
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(dim);
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  std::vector<Eigen::RowVectorXd> rows;  // with rotations: appendScanRows
+  std::vector<double> offsets;
   const double inv_sigma = 1.0 / model.sigma;
   const double sa2 = model.azimuth_sigma * model.azimuth_sigma,
                se2 = model.elevation_sigma * model.elevation_sigma;
@@ -284,26 +308,22 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
   const bool eiv = sa2 + se2 > 0.0;
   for (const Scan& scan : scans) {
     const Vec3 lever_velocity = scan.omega_m_b.cross(scan.p_br);
-    // a = M h with M = [I; -[p]x]: the direction noise enters both halves.
-    Eigen::Matrix<double, 6, 3> M;
-    M << Mat3::Identity(), -skew(scan.p_br);
     const Vec3 v_radar = u + scan.velocity_offset_b + (scan.omega_m_b - b_g).cross(scan.p_br);
     const bool calibrated = scan.rotation_block >= 0;
     const Mat3 R_cal = calibrated ? expSO3(scan.rotation) : Mat3::Identity();
-    const Mat3 J_l = calibrated ? rightJacobianSO3(-scan.rotation) : Mat3::Identity();
-    Eigen::Matrix<double, 6, 3> cross = Eigen::Matrix<double, 6, 3>::Zero();  // sum w a e^T
-    Mat3 info_rot = Mat3::Zero();
-    Vec3 g_rot = Vec3::Zero();
-    Mat3 T_sum = Mat3::Zero();  // weighted direction-noise covariances of this scan's points
+    // a = M h: the direction (and its noise) enters every part of the row.
+    Eigen::Matrix<double, 9, 3> M = Eigen::Matrix<double, 9, 3>::Zero();
+    M << Mat3::Identity(), -skew(scan.p_br), Mat3::Zero();
+    if (calibrated) M.bottomRows<3>() = -rightJacobianSO3(-scan.rotation).transpose() * skew(v_radar);
+    Mat3 S = Mat3::Zero(), T_sum = Mat3::Zero();  // sum w h h^T, and the direction-noise covariances
+    Vec3 t = Vec3::Zero();                        // sum w c h
     for (const DopplerScanFactor::Point& pt : *scan.points) {
       const Vec3 h = calibrated ? Vec3(R_cal * pt.h_b) : pt.h_b;
-      Eigen::Matrix<double, 6, 1> a;
-      a << h, h.cross(scan.p_br);
-      a *= inv_sigma;
+      const Vec3 t_az = calibrated ? Vec3(R_cal * pt.t_az_b) : pt.t_az_b;
+      const Vec3 t_el = calibrated ? Vec3(R_cal * pt.t_el_b) : pt.t_el_b;
+      const Eigen::Matrix<double, 9, 1> a = (M * h) * inv_sigma;
       double doppler = pt.doppler;
       if (pt.bin > 0.0) {
-        const Vec3 t_az = calibrated ? Vec3(R_cal * pt.t_az_b) : pt.t_az_b;
-        const Vec3 t_el = calibrated ? Vec3(R_cal * pt.t_el_b) : pt.t_el_b;
         const double ta = t_az.dot(v_radar), te = t_el.dot(v_radar);
         const double s = std::sqrt(model.bin_sigma * model.bin_sigma + sa2 * ta * ta + se2 * te * te);
         const double mu = -h.dot(v_radar);
@@ -311,78 +331,87 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
         if (pt.zero_bin_removed) doppler += zeroBinSelectionShift(0.0, pt.bin, mu, s);
       }
       double c = (doppler + h.dot(scan.velocity_offset_b + lever_velocity)) * inv_sigma;
-      const double w = loss.weight(c + a.dot(x));
-      info6.noalias() += w * a * a.transpose();
+      const double w = loss.weight(c + a.head<6>().dot(x));
+      // Linearised in the rotation too: r ~ c + a^T [x; phi - phi0].
+      if (calibrated) c -= a.tail<3>().dot(scan.rotation);
       // Points without tangents (unknown angle noise) get neither half of the correction.
-      const bool correct = eiv && (pt.t_az_b.squaredNorm() > 0.0 || pt.t_el_b.squaredNorm() > 0.0);
-      if (correct)
-        T_sum.noalias() +=
-            w * (sa2 * pt.t_az_b * pt.t_az_b.transpose() + se2 * pt.t_el_b * pt.t_el_b.transpose());
-      if (calibrated) {
-        // The row in the rotation, linearised here: r ~ c + a^T x + e^T (phi - phi0).
-        const Vec3 e = (J_l.transpose() * h.cross(v_radar)) * inv_sigma;
-        c -= e.dot(scan.rotation);
-        cross.noalias() += w * a * e.transpose();
-        info_rot.noalias() += w * e * e.transpose();
-        g_rot.noalias() += (w * c) * e;
+      const bool correct = eiv && (t_az.squaredNorm() > 0.0 || t_el.squaredNorm() > 0.0);
+      if (correct) T_sum.noalias() += w * (sa2 * t_az * t_az.transpose() + se2 * t_el * t_el.transpose());
+      const double f = correct ? shrink : 1.0;
+      if (rotations == 0) {
+        info.noalias() += w * a.head<6>() * a.head<6>().transpose();
+        g.noalias() += (w * c * f) * a.head<6>();
+      } else {
+        S.noalias() += w * h * h.transpose();
+        t.noalias() += (w * c * f) * h;
       }
-      g6.noalias() += (w * c * (correct ? shrink : 1.0)) * a;
     }
-    if (eiv) info6.noalias() -= (inv_sigma * inv_sigma) * M * T_sum * M.transpose();
-    if (calibrated) {
-      const int o = 6 + 3 * scan.rotation_block;
-      info.block<6, 3>(0, o) += cross;
-      info.block<3, 6>(o, 0) += cross.transpose();
-      info.block<3, 3>(o, o) += info_rot;
-      g.segment<3>(o) += g_rot;
+    if (rotations == 0) {
+      if (eiv)
+        info.noalias() -= (inv_sigma * inv_sigma) * M.topRows<6>() * T_sum * M.topRows<6>().transpose();
+    } else {
+      appendScanRows(M, dim, calibrated ? 6 + 3 * scan.rotation_block : -1, S - T_sum, t, inv_sigma, &rows,
+                     &offsets);
     }
   }
-  info.topLeftCorner<6, 6>() += info6;
-  g.head<6>() += g6;
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(info);
-  const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
-  U_.setZero(dim, dim);
-  d_.setZero(dim);
-  for (int i = 0; i < dim; ++i) {
-    const double l = es.eigenvalues()(i);
-    if (!(l > floor && l > 0.0)) continue;
-    const double s = std::sqrt(l);
-    U_.row(i) = s * es.eigenvectors().col(i).transpose();
-    d_(i) = es.eigenvectors().col(i).dot(g) / s;
-    ++rank_;
+  if (rotations == 0) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(info);
+    const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
+    U_.setZero(6, 6);
+    d_.setZero(6);
+    int kept = 0;
+    for (int i = 0; i < 6; ++i) {
+      const double l = es.eigenvalues()(i);
+      if (!(l > floor && l > 0.0)) continue;
+      const double s = std::sqrt(l);
+      U_.row(kept) = s * es.eigenvectors().col(i).transpose();
+      d_(kept) = es.eigenvectors().col(i).dot(g) / s;
+      ++kept;
+    }
+  } else {
+    // Rows per observed direction of each scan; their span is the slot's rank.
+    const int n = std::max(static_cast<int>(rows.size()), 1);
+    U_.setZero(n, dim);
+    d_.setZero(n);
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      U_.row(static_cast<Eigen::Index>(i)) = rows[i];
+      d_(static_cast<Eigen::Index>(i)) = offsets[i];
+    }
   }
-  set_num_residuals(dim);
+  set_num_residuals(static_cast<int>(d_.size()));
   mutable_parameter_block_sizes()->assign({kPoseSize, kSpeedBiasSize});
   for (int k = 0; k < rotations; ++k) mutable_parameter_block_sizes()->push_back(3);
 }
+
+int SlotDopplerFactor::rank() const { return static_cast<int>(Eigen::FullPivLU<Eigen::MatrixXd>(U_).rank()); }
 
 bool SlotDopplerFactor::Evaluate(double const* const* parameters, double* residuals,
                                  double** jacobians) const {
   const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
   const Eigen::Map<const Vec3> v_w(parameters[1]), b_g(parameters[1] + 6);
   const Vec3 u = R.transpose() * v_w;
-  const int dim = static_cast<int>(d_.size());
+  const int rows = static_cast<int>(d_.size()), dim = static_cast<int>(U_.cols());
   const int rotations = (dim - 6) / 3;
   Eigen::VectorXd x(dim);
   x << u, b_g, Eigen::VectorXd::Zero(dim - 6);
   for (int k = 0; k < rotations; ++k) x.segment<3>(6 + 3 * k) = Eigen::Map<const Vec3>(parameters[2 + k]);
-  Eigen::Map<Eigen::VectorXd>{residuals, dim} = U_ * x + d_;
+  Eigen::Map<Eigen::VectorXd>{residuals, rows} = U_ * x + d_;
   if (!jacobians) return true;
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   if (jacobians[0]) {
     Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent> J =
-        Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent>::Zero(dim, PoseManifold::kTangent);
+        Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent>::Zero(rows, PoseManifold::kTangent);
     J.leftCols<3>() = U_.leftCols<3>() * skew(u);
     liftPoseJacobian(J, parameters[0], jacobians[0]);
   }
   if (jacobians[1]) {
-    Eigen::Map<RowMajor> J(jacobians[1], dim, kSpeedBiasSize);
+    Eigen::Map<RowMajor> J(jacobians[1], rows, kSpeedBiasSize);
     J.setZero();
     J.leftCols<3>() = U_.leftCols<3>() * R.transpose();
     J.rightCols<3>() = U_.middleCols<3>(3);
   }
   for (int k = 0; k < rotations; ++k)
-    if (jacobians[2 + k]) Eigen::Map<RowMajor>(jacobians[2 + k], dim, 3) = U_.middleCols<3>(6 + 3 * k);
+    if (jacobians[2 + k]) Eigen::Map<RowMajor>(jacobians[2 + k], rows, 3) = U_.middleCols<3>(6 + 3 * k);
   return true;
 }
 

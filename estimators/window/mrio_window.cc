@@ -42,6 +42,7 @@ MrioWindow::MrioWindow(const WindowOptions& options, const Rig& rig)
   batch_options_.max_iterations = options.batch_max_iterations;
   batch_options_.max_solve_time_s = options.batch_max_solve_time_s;
   batch_options_.linear_solver = "sparse_normal_cholesky";
+  if (batch_options_.sparse_library == "auto") batch_options_.sparse_library = "suite_sparse";
 }
 
 void MrioWindow::addImu(const ImuSample& raw) {

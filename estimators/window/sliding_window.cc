@@ -483,6 +483,10 @@ void SlidingWindow::solve() {
   const bool sparse = options_.linear_solver == "sparse_normal_cholesky" ||
                       (options_.linear_solver == "auto" && size() > options_.sparse_above_slots);
   so.linear_solver_type = sparse ? ceres::SPARSE_NORMAL_CHOLESKY : ceres::DENSE_NORMAL_CHOLESKY;
+  const bool eigen =
+      options_.sparse_library == "eigen_sparse" || (options_.sparse_library == "auto" && calibratesRadars());
+  if (eigen && ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE))
+    so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
   so.max_num_iterations = options_.max_iterations;
   so.initial_trust_region_radius = options_.initial_trust_region_radius;
   so.max_solver_time_in_seconds = options_.max_solve_time_s;

@@ -26,6 +26,7 @@ void visitOptions(OptionsVisitor& v, WindowOptions& o) {
   v.field("zero_rate_sigma", o.zero_rate_sigma);
   v.choice("linear_solver", o.linear_solver, {"auto", "dense_normal_cholesky", "sparse_normal_cholesky"});
   v.field("sparse_above_slots", o.sparse_above_slots);
+  v.choice("sparse_library", o.sparse_library, {"auto", "suite_sparse", "eigen_sparse"});
   v.field("initial_trust_region_radius", o.initial_trust_region_radius);
   v.field("max_iterations", o.max_iterations);
   v.field("max_solve_time_s", o.max_solve_time_s);
@@ -63,6 +64,8 @@ std::string WindowOptions::validate() const {
       linear_solver != "sparse_normal_cholesky")
     return "linear_solver must be auto, dense_normal_cholesky or sparse_normal_cholesky";
   if (sparse_above_slots < 1) return "sparse_above_slots must be >= 1";
+  if (sparse_library != "auto" && sparse_library != "suite_sparse" && sparse_library != "eigen_sparse")
+    return "sparse_library must be auto, suite_sparse or eigen_sparse";
   if (!(initial_trust_region_radius > 0.0)) return "initial_trust_region_radius must be > 0";
   if (max_iterations < 1) return "max_iterations must be >= 1";
   if (!(output_blend_s >= 0.0)) return "output_blend_s must be >= 0 (0: no blending)";

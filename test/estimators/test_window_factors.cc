@@ -298,7 +298,7 @@ TEST(SlotDopplerFactor, CalibratedRotationsKeepThePerPointGradient) {
   t.scans[2].rotation_block = 0;
   t.scans[2].rotation = phi[0];
   const SlotDopplerFactor slot(t.scans, pose.x.data(), sb.data(), t.model, t.loss);
-  ASSERT_EQ(slot.num_residuals(), 12);
+  ASSERT_EQ(slot.num_residuals(), 9);  // one per observed direction
   ASSERT_EQ(slot.parameter_block_sizes().size(), 4u);
   EXPECT_EQ(slot.rank(), 9);
   const auto gradient = [&](const ceres::CostFunction& f, std::vector<int> rotation_of_block) {

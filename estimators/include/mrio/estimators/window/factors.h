@@ -87,8 +87,9 @@ class DopplerScanFactor : public ceres::CostFunction {
 /// reweighted least squares), sum_k w_k r_k^2 = ||U x + d||^2 + const exactly, with U^T U =
 /// sum w a a^T / sigma^2. Same minimiser and gradient as the per-point rows at that point, a
 /// fraction of the Jacobian rows; the weights are refreshed at every window solve. Scans whose
-/// radar's rotation is calibrated add that rotation phi (3 per radar) to x, linearised there too:
-/// 6 + 3 m rows for m calibrated radars.
+/// radar's rotation is calibrated add that rotation phi (3 per radar) to x, linearised there too;
+/// as a scan observes its radar's velocity only, that information has rank <= 3 per scan, and the
+/// factor keeps one row per observed direction (6 rows without rotations).
 /// Blocks: pose, speed_bias of the slot, then the calibrated radars' rotations (Scan::rotation_block).
 class SlotDopplerFactor : public ceres::CostFunction {
  public:
@@ -114,12 +115,12 @@ class SlotDopplerFactor : public ceres::CostFunction {
   SlotDopplerFactor(const std::vector<Scan>& scans, const double* pose, const double* speed_bias,
                     const Model& model, const RowLoss& loss);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
-  int rank() const { return rank_; }
+  /// How many directions of [u; b_g; rotations] the rows observe.
+  int rank() const;
 
  private:
-  Eigen::MatrixXd U_;  ///< (6 + 3 m) square
+  Eigen::MatrixXd U_;  ///< rows x (6 + 3 m)
   Eigen::VectorXd d_;
-  int rank_ = 0;
 };
 
 /// Gravity direction in the body frame: r = (R_wb^T e_z - up_b) / sigma. Roll and pitch only

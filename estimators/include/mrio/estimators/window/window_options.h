@@ -91,6 +91,13 @@ struct WindowOptions {
   // Solver
   std::string linear_solver = "auto";  ///< dense_normal_cholesky | sparse_normal_cholesky | auto
   int sparse_above_slots = 8;          ///< auto: sparse Cholesky (SuiteSparse) for longer windows
+  /// The sparse Cholesky's library: suite_sparse (CHOLMOD) | eigen_sparse (Eigen's simplicial LDLT,
+  /// when Ceres has it) | auto. The radar-rotation blocks tie every slot of the window together,
+  /// CHOLMOD then factorises supernodally, and on a six-radar Pixhawk loop the fixed-lag window ran at
+  /// 100x real time with it against 136x with Eigen's; without them both ran at 233x. auto: Eigen's for
+  /// the fixed-lag window with calibrated radar rotations, CHOLMOD otherwise and for mrio-batch's
+  /// whole-run problem (what a supernodal factorisation is for).
+  std::string sparse_library = "auto";
   /// Ceres' first trust-region radius (its default: 1e4). Each solve starts at the previous
   /// solve's answer plus the front end's guesses for the new slots, so near its minimum, where
   /// Gauss-Newton steps are right at once; Levenberg-Marquardt still shrinks the radius after a step
