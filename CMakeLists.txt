@@ -17,6 +17,11 @@ set(MRIO_WARNINGS -Wall -Wextra -Werror -Wno-deprecated-declarations)
 if(MRIO_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen allocates its own aligned blocks under ASan (it does not trust ASan's malloc), the
+  # Debian-built Ceres does not: a sparse matrix Eigen's templates allocate here and Ceres frees
+  # there (its EIGEN_SPARSE Cholesky) is then a bad free. glibc's and ASan's malloc align to 16,
+  # Eigen's default here, so both sides can use plain malloc.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake)

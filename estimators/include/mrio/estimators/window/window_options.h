@@ -76,7 +76,10 @@ struct WindowOptions {
   /// it beside the next slot's blocks), with this start prior around the configured extrinsic
   /// (SlidingWindow::radarRotation); an axis at 0 is held at the configured one. A radar pitched by a
   /// degree or two reads the forward speed partly as climb, which the window otherwise settles by
-  /// tilting the body. All 0: the configured extrinsics are taken as exact.
+  /// tilting the body. All 0 (the default): the configured extrinsics are taken as exact. Off by
+  /// default because a radar's velocity from directions with ~5 deg elevation noise is biased, and a
+  /// free rotation lets that bias through: on MRIO's simulated six-radar runs with exact extrinsics,
+  /// 1 deg on every axis took the RTE from 0.15-0.29 % to 0.43-0.51 % (estimators/README.md, session 24).
   Eigen::Vector3d radar_rotation_sigma = Eigen::Vector3d::Zero();
   // Other terms
   /// [rad] AHRS roll/pitch per slot (<= 0: not used). An AHRS's tilt error is correlated over its
