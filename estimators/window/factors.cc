@@ -206,11 +206,14 @@ DopplerScanFactor::DopplerScanFactor(std::vector<Point> points, const Vec3& p_br
       loss_(loss),
       calibrated_(calibrated) {
   const Vec3 lever_velocity = omega_m_b.cross(p_br);
-  offset_.reserve(points_.size());
-  h_cross_p_.reserve(points_.size());
-  for (const Point& pt : points_) {
-    offset_.push_back(pt.doppler + pt.h_b.dot(velocity_offset_b + lever_velocity));
-    h_cross_p_.push_back(pt.h_b.cross(p_br));
+  // Calibrated, the directions move with the rotation: Evaluate turns them first.
+  if (!calibrated_) {
+    offset_.reserve(points_.size());
+    h_cross_p_.reserve(points_.size());
+    for (const Point& pt : points_) {
+      offset_.push_back(pt.doppler + pt.h_b.dot(velocity_offset_b + lever_velocity));
+      h_cross_p_.push_back(pt.h_b.cross(p_br));
+    }
   }
   set_num_residuals(static_cast<int>(points_.size()));
   mutable_parameter_block_sizes()->assign({kPoseSize, kSpeedBiasSize});
@@ -235,12 +238,15 @@ bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residu
   Eigen::Matrix<double, Eigen::Dynamic, PoseManifold::kTangent> J_pose;
   if (jacobians && jacobians[0]) J_pose.setZero(n, PoseManifold::kTangent);
   for (int k = 0; k < n; ++k) {
-    Vec3 h = points_[k].h_b, h_cross_p = h_cross_p_[k];
-    double offset = offset_[k];
+    Vec3 h = points_[k].h_b, h_cross_p;
+    double offset;
     if (calibrated_) {
       h = R_cal * h;
       h_cross_p = h.cross(p_br_);
       offset = points_[k].doppler + h.dot(velocity_offset_b_ + lever_velocity);
+    } else {
+      h_cross_p = h_cross_p_[k];
+      offset = offset_[k];
     }
     const double r = (offset + h.dot(u) + b_g.dot(h_cross_p)) * inv_sigma_;
     double w;
@@ -264,6 +270,22 @@ bool DopplerScanFactor::Evaluate(double const* const* parameters, double* residu
 }
 
 namespace {
+/// Rows of ||U x + d||^2 = x^T info x + 2 g^T x + const from the eigenvectors of info (N x N), the
+/// directions below 1e-12 of its largest eigenvalue left out: calls emit(row of U, entry of d).
+template <int N, class Emit>
+void squareRootRows(const Eigen::Matrix<double, N, N>& info, const Eigen::Matrix<double, N, 1>& g,
+                    Emit&& emit) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, N, N>> es(info);
+  const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
+  for (int i = 0; i < N; ++i) {
+    const double l = es.eigenvalues()(i);
+    if (!(l > floor && l > 0.0)) continue;
+    const double s = std::sqrt(l);
+    emit(Eigen::Matrix<double, 1, N>(s * es.eigenvectors().col(i).transpose()),
+         es.eigenvectors().col(i).dot(g) / s);
+  }
+}
+
 /// A calibrated slot's rows, one scan at a time. Every row of a scan is linear in its direction h,
 ///   a = M h / sigma with M = [I; -[p]x; -J_l^T [v]x] (the rotation's part only if calibrated),
 /// so the scan's rows sum to M S M^T / sigma^2 with S = sum w h h^T (3 x 3): at most three rows per
@@ -272,19 +294,14 @@ namespace {
 void appendScanRows(const Eigen::Matrix<double, 9, 3>& M, int cols, int rotation_col, const Mat3& S,
                     const Vec3& t, double inv_sigma, std::vector<Eigen::RowVectorXd>* U,
                     std::vector<double>* d) {
-  const Eigen::SelfAdjointEigenSolver<Mat3> es(S);
-  const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
-  for (int i = 0; i < 3; ++i) {
-    const double l = es.eigenvalues()(i);
-    if (!(l > floor && l > 0.0)) continue;
-    const double s = std::sqrt(l);
-    const Eigen::Matrix<double, 9, 1> row = (s * inv_sigma) * (M * es.eigenvectors().col(i));
+  squareRootRows<3>(S, t, [&](const Eigen::RowVector3d& s_v, double d_i) {
+    const Eigen::Matrix<double, 9, 1> row = inv_sigma * (M * s_v.transpose());
     Eigen::RowVectorXd r = Eigen::RowVectorXd::Zero(cols);
     r.head<6>() = row.head<6>().transpose();
     if (rotation_col >= 0) r.segment<3>(rotation_col) = row.tail<3>().transpose();
     U->push_back(std::move(r));
-    d->push_back(es.eigenvectors().col(i).dot(t) / s);
-  }
+    d->push_back(d_i);
+  });
 }
 }  // namespace
 
@@ -355,19 +372,13 @@ SlotDopplerFactor::SlotDopplerFactor(const std::vector<Scan>& scans, const doubl
     }
   }
   if (rotations == 0) {
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(info);
-    const double floor = 1e-12 * std::max(es.eigenvalues().maxCoeff(), 0.0);
     U_.setZero(6, 6);
     d_.setZero(6);
     int kept = 0;
-    for (int i = 0; i < 6; ++i) {
-      const double l = es.eigenvalues()(i);
-      if (!(l > floor && l > 0.0)) continue;
-      const double s = std::sqrt(l);
-      U_.row(kept) = s * es.eigenvectors().col(i).transpose();
-      d_(kept) = es.eigenvectors().col(i).dot(g) / s;
-      ++kept;
-    }
+    squareRootRows<6>(info, g, [&](const Eigen::Matrix<double, 1, 6>& row, double d_i) {
+      U_.row(kept) = row;
+      d_(kept++) = d_i;
+    });
   } else {
     // Rows per observed direction of each scan; their span is the slot's rank.
     const int n = std::max(static_cast<int>(rows.size()), 1);
@@ -390,12 +401,14 @@ bool SlotDopplerFactor::Evaluate(double const* const* parameters, double* residu
   const Mat3 R = poseQuat(parameters[0]).toRotationMatrix();
   const Eigen::Map<const Vec3> v_w(parameters[1]), b_g(parameters[1] + 6);
   const Vec3 u = R.transpose() * v_w;
-  const int rows = static_cast<int>(d_.size()), dim = static_cast<int>(U_.cols());
-  const int rotations = (dim - 6) / 3;
-  Eigen::VectorXd x(dim);
-  x << u, b_g, Eigen::VectorXd::Zero(dim - 6);
-  for (int k = 0; k < rotations; ++k) x.segment<3>(6 + 3 * k) = Eigen::Map<const Vec3>(parameters[2 + k]);
-  Eigen::Map<Eigen::VectorXd>{residuals, rows} = U_ * x + d_;
+  const int rows = static_cast<int>(d_.size());
+  const int rotations = (static_cast<int>(U_.cols()) - 6) / 3;
+  Eigen::Map<Eigen::VectorXd> r(residuals, rows);
+  r = d_;
+  r.noalias() += U_.leftCols<3>() * u;
+  r.noalias() += U_.middleCols<3>(3) * b_g;
+  for (int k = 0; k < rotations; ++k)
+    r.noalias() += U_.middleCols<3>(6 + 3 * k) * Eigen::Map<const Vec3>(parameters[2 + k]);
   if (!jacobians) return true;
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   if (jacobians[0]) {

@@ -49,11 +49,6 @@ SquareRoot squareRoot(const EigenSolver& es, const Eigen::VectorXd& g, double re
   return out;
 }
 
-/// Pseudo-inverse of a symmetric positive semi-definite matrix, with the same floor.
-Eigen::MatrixXd pseudoInverse(const Eigen::MatrixXd& H, double relative_eps) {
-  return squareRoot(eigenOf(H), Eigen::VectorXd::Zero(H.rows()), relative_eps).pinv;
-}
-
 /// Whether the prior (eigen-decomposed) holds the position at tangent offset `po` worse than the
 /// anchor allows.
 bool positionWorn(const EigenSolver& es, int po, double relative_eps, const PositionAnchor& a) {
@@ -88,6 +83,10 @@ void reanchorPosition(Eigen::MatrixXd* H, Eigen::VectorXd* g, int po, const Posi
 
 std::unique_ptr<LinearPriorFactor> MarginalizationResult::makeFactor() const {
   return std::make_unique<LinearPriorFactor>(J, r0, is_pose, x0);
+}
+
+Eigen::MatrixXd pseudoInverse(const Eigen::MatrixXd& H, double relative_eps) {
+  return squareRoot(eigenOf(H), Eigen::VectorXd::Zero(H.rows()), relative_eps).pinv;
 }
 
 MarginalizationResult marginalize(const std::vector<MarginalBlock>& blocks, int num_marginalized,

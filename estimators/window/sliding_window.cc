@@ -3,7 +3,6 @@
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -610,13 +609,7 @@ std::vector<SmoothedSlot> SlidingWindow::flush() {
   if (prior_ && calibratesRadars()) {
     // The rotations are the prior's last 3 x radars tangent entries; position and yaw, which its
     // nullspace may hold, do not touch them, so the pseudo-inverse's diagonal is their variance.
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(prior_->information());
-    const Eigen::VectorXd l = es.eigenvalues();
-    const double floor = options_.marginalization_eps * std::max(l.maxCoeff(), 0.0);
-    Eigen::VectorXd inv = Eigen::VectorXd::Zero(l.size());
-    for (Eigen::Index i = 0; i < l.size(); ++i)
-      if (l(i) > floor && l(i) > 0.0) inv(i) = 1.0 / l(i);
-    const Eigen::MatrixXd cov = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
+    const Eigen::MatrixXd cov = pseudoInverse(prior_->information(), options_.marginalization_eps);
     const Eigen::Index first = cov.rows() - static_cast<Eigen::Index>(3 * radar_rotation_.size());
     radar_rotation_sigma_.clear();
     for (std::size_t r = 0; r < radar_rotation_.size(); ++r)

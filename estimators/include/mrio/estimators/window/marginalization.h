@@ -63,6 +63,10 @@ struct PositionAnchor {
   bool plan_only = false;
 };
 
+/// Pseudo-inverse of a symmetric positive semi-definite matrix: eigenvalues below relative_eps times
+/// the largest are taken as zero, as the prior's square root takes them.
+Eigen::MatrixXd pseudoInverse(const Eigen::MatrixXd& H, double relative_eps);
+
 /// Eliminates blocks [0, num_marginalized) and returns the prior on the others.
 /// `relative_eps`: eigenvalues below relative_eps * the largest are treated as zero.
 /// With `anchor`, re-anchors the kept pose's position when its hold has worn thin (PositionAnchor).
